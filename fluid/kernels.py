@@ -3,6 +3,8 @@
 Conventions:
 * Grids are ``wp.array3d`` in (i, j, k) order. Kernels are launched flat (``dim = size``) and
   decode (i, j, k) from the thread id with k fastest (the memory order), which coalesces on CUDA.
+  Reductions (sums, maxima) are tiled grid-stride launches with one atomic per block
+  (fluid/reduce.py, ``launch_reduce``): their last two arguments are ``n`` and ``blocks``.
 * Positions inside kernels are continuous *cell-index coordinates*: world position =
   origin + p * dx, so cell (i, j, k) has its centre at p = (i + 0.5, j + 0.5, k + 0.5) and the
   u face (i, j, k) sits at p = (i, j + 0.5, k + 0.5).
@@ -12,6 +14,8 @@ Conventions:
   side of each axis.
 """
 import warp as wp
+
+from fluid.reduce import block_max, block_sum, grid_stride
 
 STEFAN_BOLTZMANN = 5.670374419e-8  # [W/(m^2 K^4)]
 
@@ -270,6 +274,22 @@ def advect_face_sl(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float)
 
 
 @wp.kernel
+def advect_face_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                       f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float), comp: int, dtdx: float):
+    """Semi-Lagrangian step of the MAC velocity component ``comp`` (``f_in`` is u, v or w) with
+    the RK2 trace of each face done in place: ``trace_kernel`` and ``advect_face_sl`` in one
+    launch, without the departure-point array between them (24 bytes per face less traffic)."""
+    tid = wp.tid()
+    c = decode(tid, f_in.shape[1], f_in.shape[2])
+    off = face_offset(comp)
+    p = wp.vec3(float(c[0]), float(c[1]), float(c[2])) + off
+    v0 = sample_velocity(u, v, w, p)
+    v1 = sample_velocity(u, v, w, p - (0.5 * dtdx) * v0)
+    q = p - dtdx * v1 - off
+    f_out[c[0], c[1], c[2]] = lerp_clamped(f_in, q[0], q[1], q[2])
+
+
+@wp.kernel
 def advect_face_mc(f_orig: wp.array3d(dtype=float), f_hat: wp.array3d(dtype=float),
                    f_bar: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float),
                    dep: wp.array3d(dtype=wp.vec3), comp: int):
@@ -332,52 +352,57 @@ def release_solid_fuel(fuel: wp.array3d(dtype=float), solid: wp.array3d(dtype=fl
 def fuel_budget(fuel: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
                 u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
                 open_lo: wp.vec3i, open_hi: wp.vec3i, cell_volume: float, face_dt: float,
-                acc: wp.array(dtype=wp.float64)):
+                acc: wp.array(dtype=wp.float64), n: int, blocks: int):
     """Before advection: acc[0] += fuel mass of the fluid cells [kg]; acc[1] += fuel that the
     outflow through open domain faces carries away in this substep [kg] (upwind estimate;
-    ``face_dt = dx^2 * dt``). Inflow through open faces is ambient air without fuel."""
-    tid = wp.tid()
+    ``face_dt = dx^2 * dt``). Inflow through open faces is ambient air without fuel. A reduction
+    (``launch_reduce``)."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     nx = fuel.shape[0]
     ny = fuel.shape[1]
     nz = fuel.shape[2]
-    c = decode(tid, ny, nz)
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    if solid[i, j, k] > 0.5:
-        return
-    f = fuel[i, j, k]
-    if f == 0.0:
-        return
-    wp.atomic_add(acc, 0, wp.float64(f * cell_volume))
-    out = float(0.0)
-    if i == 0 and open_lo[0] == 1:
-        out += wp.max(-u[0, j, k], 0.0)
-    if i == nx - 1 and open_hi[0] == 1:
-        out += wp.max(u[nx, j, k], 0.0)
-    if j == 0 and open_lo[1] == 1:
-        out += wp.max(-v[i, 0, k], 0.0)
-    if j == ny - 1 and open_hi[1] == 1:
-        out += wp.max(v[i, ny, k], 0.0)
-    if k == 0 and open_lo[2] == 1:
-        out += wp.max(-w[i, j, 0], 0.0)
-    if k == nz - 1 and open_hi[2] == 1:
-        out += wp.max(w[i, j, nz], 0.0)
-    if out > 0.0:
-        wp.atomic_add(acc, 1, wp.float64(f * out * face_dt))
+    mass = wp.float64(0.0)
+    gone = wp.float64(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, ny, nz)
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        f = fuel[i, j, k]
+        if f == 0.0 or solid[i, j, k] > 0.5:
+            continue
+        mass += wp.float64(f * cell_volume)
+        out = float(0.0)
+        if i == 0 and open_lo[0] == 1:
+            out += wp.max(-u[0, j, k], 0.0)
+        if i == nx - 1 and open_hi[0] == 1:
+            out += wp.max(u[nx, j, k], 0.0)
+        if j == 0 and open_lo[1] == 1:
+            out += wp.max(-v[i, 0, k], 0.0)
+        if j == ny - 1 and open_hi[1] == 1:
+            out += wp.max(v[i, ny, k], 0.0)
+        if k == 0 and open_lo[2] == 1:
+            out += wp.max(-w[i, j, 0], 0.0)
+        if k == nz - 1 and open_hi[2] == 1:
+            out += wp.max(w[i, j, nz], 0.0)
+        gone += wp.float64(f * out * face_dt)
+    block_sum(acc, 0, mass)
+    block_sum(acc, 1, gone)
 
 
 @wp.kernel
 def fuel_sum(fuel: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), cell_volume: float,
-             acc: wp.array(dtype=wp.float64), slot: int):
-    """acc[slot] += fuel mass of the fluid cells [kg]."""
-    tid = wp.tid()
-    c = decode(tid, fuel.shape[1], fuel.shape[2])
-    if solid[c[0], c[1], c[2]] > 0.5:
-        return
-    f = fuel[c[0], c[1], c[2]]
-    if f != 0.0:
-        wp.atomic_add(acc, slot, wp.float64(f * cell_volume))
+             acc: wp.array(dtype=wp.float64), slot: int, n: int, blocks: int):
+    """acc[slot] += fuel mass of the fluid cells [kg]. A reduction (``launch_reduce``)."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    mass = wp.float64(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, fuel.shape[1], fuel.shape[2])
+        if solid[c[0], c[1], c[2]] <= 0.5:
+            mass += wp.float64(fuel[c[0], c[1], c[2]] * cell_volume)
+    block_sum(acc, slot, mass)
 
 
 @wp.func
@@ -636,22 +661,29 @@ def cell_divergence(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: w
 def divergence_rhs(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
                    source: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
                    rhs: wp.array3d(dtype=float), inv_dx: float, scale: float, closed: int,
-                   acc: wp.array(dtype=wp.float64)):
+                   acc: wp.array(dtype=wp.float64), n: int, blocks: int):
     """rhs = scale * (D - S) on fluid cells (scale = -rho/dt), 0 in solids. In a closed domain
-    acc[0] += rhs and acc[1] += 1 over the fluid cells, for the compatibility shift."""
-    tid = wp.tid()
-    c = decode(tid, rhs.shape[1], rhs.shape[2])
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    if solid[i, j, k] > 0.5:
-        rhs[i, j, k] = 0.0
-        return
-    r = scale * (cell_divergence(u, v, w, i, j, k, inv_dx) - source[i, j, k])
-    rhs[i, j, k] = r
+    acc[0] += rhs and acc[1] += 1 over the fluid cells, for the compatibility shift. A reduction
+    (``launch_reduce``)."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    total = wp.float64(0.0)
+    count = wp.float64(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, rhs.shape[1], rhs.shape[2])
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        if solid[i, j, k] > 0.5:
+            rhs[i, j, k] = 0.0
+            continue
+        r = scale * (cell_divergence(u, v, w, i, j, k, inv_dx) - source[i, j, k])
+        rhs[i, j, k] = r
+        total += wp.float64(r)
+        count += wp.float64(1.0)
     if closed == 1:
-        wp.atomic_add(acc, 0, wp.float64(r))
-        wp.atomic_add(acc, 1, wp.float64(1.0))
+        block_sum(acc, 0, total)
+        block_sum(acc, 1, count)
 
 
 @wp.func
@@ -700,22 +732,27 @@ def pressure_correct_face(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float)
 def divergence_error(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
                      source: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
                      div_out: wp.array3d(dtype=float), inv_dx: float, shift: float, closed: int,
-                     acc: wp.array(dtype=wp.float64), max_out: wp.array(dtype=float)):
+                     acc: wp.array(dtype=wp.float64), max_out: wp.array(dtype=float), n: int, blocks: int):
     """div_out = D - S' on fluid cells (0 in solids) and max_out[0] = max |D - S'| [1/s], with
-    S' the source after the compatibility shift of a closed domain (shift = 1/scale)."""
-    tid = wp.tid()
-    c = decode(tid, div_out.shape[1], div_out.shape[2])
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    if solid[i, j, k] > 0.5:
-        div_out[i, j, k] = 0.0
-        return
-    e = cell_divergence(u, v, w, i, j, k, inv_dx) - source[i, j, k]
-    if closed == 1:
-        e = e - shift * mean_shift(acc)
-    div_out[i, j, k] = e
-    wp.atomic_max(max_out, 0, wp.abs(e))
+    S' the source after the compatibility shift of a closed domain (shift = 1/scale). A
+    reduction (``launch_reduce``); max_out[0] must be 0 before."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    largest = float(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, div_out.shape[1], div_out.shape[2])
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        if solid[i, j, k] > 0.5:
+            div_out[i, j, k] = 0.0
+            continue
+        e = cell_divergence(u, v, w, i, j, k, inv_dx) - source[i, j, k]
+        if closed == 1:
+            e = e - shift * mean_shift(acc)
+        div_out[i, j, k] = e
+        largest = wp.max(largest, wp.abs(e))
+    block_max(max_out, 0, largest, lane)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -724,33 +761,43 @@ def divergence_error(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: 
 @wp.kernel
 def field_stats(temperature: wp.array3d(dtype=float), fuel: wp.array3d(dtype=float),
                 smoke: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), cell_volume: float,
-                max_out: wp.array(dtype=float), sums: wp.array(dtype=wp.float64)):
-    """max_out[0] = max gas temperature [K]; sums[0] = fuel [kg], sums[1] = smoke [kg] (all cells)."""
-    tid = wp.tid()
-    c = decode(tid, fuel.shape[1], fuel.shape[2])
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    if solid[i, j, k] <= 0.5:
-        wp.atomic_max(max_out, 0, temperature[i, j, k])
-    f = fuel[i, j, k]
-    if f != 0.0:
-        wp.atomic_add(sums, 0, wp.float64(f * cell_volume))
-    s = smoke[i, j, k]
-    if s != 0.0:
-        wp.atomic_add(sums, 1, wp.float64(s * cell_volume))
+                max_out: wp.array(dtype=float), sums: wp.array(dtype=wp.float64), n: int, blocks: int):
+    """max_out[0] = max gas temperature [K] (0 before: temperatures are > 0); sums[0] = fuel [kg],
+    sums[1] = smoke [kg] (all cells). A reduction (``launch_reduce``)."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    tmax = float(0.0)
+    fsum = wp.float64(0.0)
+    ssum = wp.float64(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, fuel.shape[1], fuel.shape[2])
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        if solid[i, j, k] <= 0.5:
+            tmax = wp.max(tmax, temperature[i, j, k])
+        fsum += wp.float64(fuel[i, j, k] * cell_volume)
+        ssum += wp.float64(smoke[i, j, k] * cell_volume)
+    block_max(max_out, 0, tmax, lane)
+    block_sum(sums, 0, fsum)
+    block_sum(sums, 1, ssum)
 
 
 @wp.kernel
 def max_cell_speed(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
-                   sy: int, sz: int, max_out: wp.array(dtype=float)):
-    """max_out[0] = max over cells of |(max|u|, max|v|, max|w|) over the cell's faces| [m/s]."""
-    tid = wp.tid()
-    c = decode(tid, sy, sz)
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    a = wp.max(wp.abs(u[i, j, k]), wp.abs(u[i + 1, j, k]))
-    b = wp.max(wp.abs(v[i, j, k]), wp.abs(v[i, j + 1, k]))
-    e = wp.max(wp.abs(w[i, j, k]), wp.abs(w[i, j, k + 1]))
-    wp.atomic_max(max_out, 0, wp.sqrt(a * a + b * b + e * e))
+                   sy: int, sz: int, max_out: wp.array(dtype=float), n: int, blocks: int):
+    """max_out[0] = max over cells of |(max|u|, max|v|, max|w|) over the cell's faces| [m/s]
+    (0 before). A reduction (``launch_reduce``)."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    largest = float(0.0)
+    for tid in range(gs[0], n, gs[1]):
+        c = decode(tid, sy, sz)
+        i = c[0]
+        j = c[1]
+        k = c[2]
+        a = wp.max(wp.abs(u[i, j, k]), wp.abs(u[i + 1, j, k]))
+        b = wp.max(wp.abs(v[i, j, k]), wp.abs(v[i, j + 1, k]))
+        e = wp.max(wp.abs(w[i, j, k]), wp.abs(w[i, j, k + 1]))
+        largest = wp.max(largest, wp.sqrt(a * a + b * b + e * e))
+    block_max(max_out, 0, largest, lane)

@@ -13,12 +13,14 @@ where ``n_c`` counts the faces of cell c that lead to a fluid neighbour or to an
 (Dirichlet, ghost value 0) domain face. Faces towards solid cells or wall domain faces (Neumann)
 contribute nothing. ``mask`` is 1.0 on the cells that take part in the solve, 0.0 elsewhere.
 
-Reductions accumulate in float64 into a small ``scalars`` array (slot indices below) through a
-grid-stride loop: each of ``threads`` threads sums a strided share of the cells locally and does
-one atomic add, which keeps the number of atomics small on the GPU.
+Reductions accumulate in float64 into a small ``scalars`` array (slot indices below): tiled
+launches with a grid-stride loop and one atomic add per block (fluid/reduce.py), so a reduction
+keeps the GPU's memory system as busy as a plain stencil does.
 """
 
 import warp as wp
+
+from fluid.reduce import block_sum, grid_stride
 
 # Slots of the float64 ``scalars`` array shared by the kernels and fluid/pressure.py.
 S_BNORM = wp.constant(0)  # ||b||^2 of the (compatible) right-hand side
@@ -337,20 +339,21 @@ def masked_copy_sum(
     dst: wp.array(dtype=float),
     scalars: wp.array(dtype=wp.float64),
     n: int,
-    threads: int,
+    blocks: int,
 ):
     """dst = mask * src; accumulates sum(dst) into S_BSUM and sum(mask) into S_COUNT."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     acc = wp.float64(0.0)
     cnt = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         m = mask[c]
         v = m * src[c]
         dst[c] = v
         acc += wp.float64(v)
         cnt += wp.float64(m)
-    wp.atomic_add(scalars, S_BSUM, acc)
-    wp.atomic_add(scalars, S_COUNT, cnt)
+    block_sum(scalars, S_BSUM, acc)
+    block_sum(scalars, S_COUNT, cnt)
 
 
 @wp.kernel
@@ -360,14 +363,15 @@ def masked_sum(
     scalars: wp.array(dtype=wp.float64),
     slot: int,
     n: int,
-    threads: int,
+    blocks: int,
 ):
     """scalars[slot] += sum over active cells of a."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     acc = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         acc += wp.float64(mask[c] * a[c])
-    wp.atomic_add(scalars, slot, acc)
+    block_sum(scalars, slot, acc)
 
 
 @wp.kernel
@@ -379,23 +383,24 @@ def subtract_mean_norm(
     remove: int,
     norm_slot: int,
     n: int,
-    threads: int,
+    blocks: int,
 ):
     """a = mask * (a - mean) with mean = scalars[sum_slot] / scalars[S_COUNT] when ``remove`` is
     set (else mean = 0); accumulates ||a||^2 into scalars[norm_slot] when norm_slot >= 0."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     mean = float(0.0)
     if remove != 0:
         cnt = scalars[S_COUNT]
         if cnt > wp.float64(0.0):
             mean = wp.float32(scalars[sum_slot] / cnt)
     acc = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         v = mask[c] * (a[c] - mean)
         a[c] = v
         acc += wp.float64(v) * wp.float64(v)
     if norm_slot >= 0:
-        wp.atomic_add(scalars, norm_slot, acc)
+        block_sum(scalars, norm_slot, acc)
 
 
 @wp.kernel
@@ -404,23 +409,24 @@ def prepare_guess(
     mask: wp.array(dtype=float),
     scalars: wp.array(dtype=wp.float64),
     n: int,
-    threads: int,
+    blocks: int,
 ):
     """Warm start: x = 0 on inactive cells, and everywhere when the rhs is zero; accumulates
     sum(x) into S_XSUM (used for the mean removal of closed domains)."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     keep = float(1.0)
     if scalars[S_BNORM] <= wp.float64(0.0):
         keep = 0.0
     acc = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         v = keep * mask[c] * x[c]
         # a NaN/inf warm start would poison the solve: restart from zero there
         if not wp.isfinite(v):
             v = 0.0
         x[c] = v
         acc += wp.float64(v)
-    wp.atomic_add(scalars, S_XSUM, acc)
+    block_sum(scalars, S_XSUM, acc)
 
 
 @wp.kernel
@@ -462,18 +468,19 @@ def residual_norm(
     scalars: wp.array(dtype=wp.float64),
     slot: int,
     store: int,
-    threads: int,
+    blocks: int,
 ):
     """The true residual b - A x of the stored float32 x, evaluated in float64 (near convergence
     b and A x cancel to a few digits, which float32 arithmetic would swamp): ||b - A x||^2 is
     accumulated into scalars[slot]. The residual of the compensated solution x + x_lo (x_lo: the
     float32 rounding error of x, see ``update_solution``), ||b - A (x + x_lo)||^2, goes into
     S_RACC. ``store`` 1 writes r = mask * (b - A (x + x_lo)), 2 writes r = mask * (b - A x)."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     n = nx * ny * nz
     acc = wp.float64(0.0)
     acc_c = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         v = wp.float64(0.0)
         w = wp.float64(0.0)
         if mask[c] > 0.0:
@@ -488,8 +495,8 @@ def residual_norm(
             r[c] = wp.float32(v)
         acc += v * v
         acc_c += w * w
-    wp.atomic_add(scalars, slot, acc)
-    wp.atomic_add(scalars, S_RACC, acc_c)
+    block_sum(scalars, slot, acc)
+    block_sum(scalars, S_RACC, acc_c)
 
 
 @wp.kernel
@@ -500,24 +507,25 @@ def project_dot(
     scalars: wp.array(dtype=wp.float64),
     remove: int,
     n: int,
-    threads: int,
+    blocks: int,
 ):
     """Closed domains: z = mask * (z - mean(z)) (the symmetric projection P M P onto mean-zero
     fields). Accumulates rho = r . z into S_RHO."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     mean = float(0.0)
     if remove != 0:
         cnt = scalars[S_COUNT]
         if cnt > wp.float64(0.0):
             mean = wp.float32(scalars[S_ZSUM] / cnt)
     acc = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         v = z[c]
         if remove != 0:
             v = mask[c] * (v - mean)
             z[c] = v
         acc += wp.float64(v) * wp.float64(r[c])
-    wp.atomic_add(scalars, S_RHO, acc)
+    block_sum(scalars, S_RHO, acc)
 
 
 @wp.kernel
@@ -550,20 +558,21 @@ def matvec_dot(
     open_hi: wp.vec3i,
     inv_h2: float,
     scalars: wp.array(dtype=wp.float64),
-    threads: int,
+    blocks: int,
 ):
     """Accumulates d . (A d) into S_DQ (A d itself is not stored: the CG residual is replaced by
     the true residual every iteration, so the recursive update r -= alpha A d is not needed)."""
-    t = wp.tid()
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
     n = nx * ny * nz
     acc = wp.float64(0.0)
-    for c in range(t, n, threads):
+    for c in range(gs[0], n, gs[1]):
         if mask[c] > 0.0:
             ijk = _decode(c, ny, nz)
             st = _stencil(d, mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
             v = inv_h2 * (st[0] * d[c] - st[1])
             acc += wp.float64(v) * wp.float64(d[c])
-    wp.atomic_add(scalars, S_DQ, acc)
+    block_sum(scalars, S_DQ, acc)
 
 
 @wp.kernel

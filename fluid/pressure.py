@@ -64,6 +64,7 @@ from dataclasses import dataclass
 import warp as wp
 
 from fluid import kernels_pressure as K
+from fluid.reduce import BLOCK_DIM, launch_reduce, reduction_blocks
 
 BOUNDARY_FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 """Names of the six domain faces, in the order x_min, x_max, y_min, y_max, z_min, z_max."""
@@ -110,7 +111,9 @@ class PressureSolver:
         tolerance: Relative residual ||b - A p||_2 / ||b||_2 at which the solve stops, in (0, 1).
         max_iterations: Upper bound on the CG iterations of one solve, >= 1.
         smoothing_sweeps: Red-black Gauss-Seidel sweeps before and after each coarse correction.
-        coarse_sweeps: Symmetric sweep pairs on the coarsest level.
+        coarse_sweeps: Symmetric sweep pairs on the coarsest level (at most 4^3 cells). Two give
+            the iteration counts of eight on open, walled and mixed boxes with solids (64^3, 128^3),
+            and each pair is four launches of a kernel too small to fill a GPU.
 
     Units: with ``rhs`` in [Pa/m^2] (e.g. -(rho/dt) div u*) the pressure comes out in [Pa]; the
     solver itself only assumes that ``dx`` is in [m].
@@ -132,7 +135,7 @@ class PressureSolver:
         max_iterations: int = 200,
         *,
         smoothing_sweeps: int = 2,
-        coarse_sweeps: int = 8,
+        coarse_sweeps: int = 2,
     ):
         shape = tuple(shape)
         if len(shape) != 3 or not all(isinstance(n, numbers.Integral) and n >= 1 for n in shape):
@@ -188,9 +191,8 @@ class PressureSolver:
         n = shape[0] * shape[1] * shape[2]
         self._n = n
         self._inv_h2_64 = wp.float64(1.0 / self.dx**2)
-        # reduction kernels: few threads on the CPU (one core runs them all), enough on the GPU
-        # to fill it while keeping the atomics on the scalars few
-        self._threads = min(n, 64 if self.device.is_cpu else 16384)
+        # reduction kernels: tiled launches, one atomic per block (fluid/reduce.py)
+        self._blocks = reduction_blocks(self.device, n)
 
         dev = self.device
         self.iterations = wp.zeros(1, dtype=wp.int32, device=dev)
@@ -277,7 +279,20 @@ class PressureSolver:
         return a.flatten()
 
     def _launch_reduce(self, kernel, inputs):
-        wp.launch(kernel, dim=self._threads, inputs=[*inputs, self._n, self._threads], device=self.device)
+        launch_reduce(kernel, self._n, inputs, self.device, self._blocks)
+
+    def _launch_residual(self, x, store: int) -> None:
+        """Accumulates ||b - A x||^2 into S_RNORM (and the compensated residual into S_RACC);
+        ``store`` 1 writes r = b - A (x + x_lo), 2 writes r = b - A x, 0 writes nothing."""
+        nx, ny, nz = self.shape
+        wp.launch_tiled(
+            K.residual_norm,
+            dim=[self._blocks],
+            inputs=[x, self._xlo, self._b, self.levels[0].mask, self._r, nx, ny, nz, self._open_lo, self._open_hi,
+                    self._inv_h2_64, self._scalars, K.S_RNORM, store, self._blocks],
+            block_dim=BLOCK_DIM,
+            device=self.device,
+        )
 
     def _build_masks(self, solid_f: wp.array) -> None:
         nx, ny, nz = self.shape
@@ -311,13 +326,7 @@ class PressureSolver:
         self._xlo.zero_()
         if self.closed:
             self._launch_reduce(K.subtract_mean_norm, [x, mask, self._scalars, K.S_XSUM, 1, -1])
-        wp.launch(
-            K.residual_norm,
-            dim=self._threads,
-            inputs=[x, self._xlo, self._b, mask, self._r, nx, ny, nz, self._open_lo, self._open_hi, self._inv_h2_64,
-                    self._scalars, K.S_RNORM, 1, self._threads],
-            device=dev,
-        )
+        self._launch_residual(x, 1)
         self._launch_condition(0)
 
     def _launch_condition(self, increment: int) -> None:
@@ -342,10 +351,11 @@ class PressureSolver:
         self._launch_reduce(K.project_dot, [self._z, self._r, mask, self._scalars, int(self.closed)])
         wp.launch(K.update_direction, dim=self._n, inputs=[self._d, self._z, self._scalars, self.iterations],
                   device=dev)
-        wp.launch(
+        wp.launch_tiled(
             K.matvec_dot,
-            dim=self._threads,
-            inputs=[self._d, mask, nx, ny, nz, self._open_lo, self._open_hi, inv_h2, self._scalars, self._threads],
+            dim=[self._blocks],
+            inputs=[self._d, mask, nx, ny, nz, self._open_lo, self._open_hi, inv_h2, self._scalars, self._blocks],
+            block_dim=BLOCK_DIM,
             device=dev,
         )
         wp.launch(K.update_solution, dim=self._n, inputs=[x, self._xlo, self._d, self._scalars], device=dev)
@@ -353,13 +363,7 @@ class PressureSolver:
         # solution (float64 arithmetic) instead of the recursive r - alpha A d, which drifts away
         # from the true one by about sqrt(iterations) x the float32 floor; the stop test is on the
         # residual of the float32 x alone, the one a user would recompute
-        wp.launch(
-            K.residual_norm,
-            dim=self._threads,
-            inputs=[x, self._xlo, self._b, mask, self._r, nx, ny, nz, self._open_lo, self._open_hi, self._inv_h2_64,
-                    self._scalars, K.S_RNORM, 1, self._threads],
-            device=dev,
-        )
+        self._launch_residual(x, 1)
         self._launch_condition(1)
 
     def _polish(self, x: wp.array) -> None:
@@ -368,13 +372,7 @@ class PressureSolver:
         nx, ny, nz = self.shape
         mask = self.levels[0].mask
         # r = b - A x of the float32 x (the loop left the residual of x + x_lo there)
-        wp.launch(
-            K.residual_norm,
-            dim=self._threads,
-            inputs=[x, self._xlo, self._b, mask, self._r, nx, ny, nz, self._open_lo, self._open_hi, self._inv_h2_64,
-                    self._scalars, K.S_RNORM, 2, self._threads],
-            device=self.device,
-        )
+        self._launch_residual(x, 2)
         n7 = (nz + K.POLISH_COLOURS - 1) // K.POLISH_COLOURS
         for _ in range(POLISH_SWEEPS):
             for colour in range(K.POLISH_COLOURS):
@@ -396,13 +394,7 @@ class PressureSolver:
             self._launch_reduce(K.masked_sum, [x, mask, self._scalars, K.S_XSUM])
             self._launch_reduce(K.subtract_mean_norm, [x, mask, self._scalars, K.S_XSUM, 1, -1])
         wp.launch(K.zero_slot, dim=1, inputs=[self._scalars, K.S_RNORM], device=dev)
-        wp.launch(
-            K.residual_norm,
-            dim=self._threads,
-            inputs=[x, self._xlo, self._b, mask, self._r, nx, ny, nz, self._open_lo, self._open_hi, self._inv_h2_64,
-                    self._scalars, K.S_RNORM, 0, self._threads],
-            device=dev,
-        )
+        self._launch_residual(x, 0)
         wp.launch(K.finalize_residual, dim=1, inputs=[self._scalars, self.residual], device=dev)
 
     # ------------------------------------------------------------------------------------------

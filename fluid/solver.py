@@ -28,12 +28,18 @@ import warp as wp
 from . import kernels as K
 from .grid import FluidGrid
 from .params import FluidParams
+from .reduce import launch_reduce
 
 _ORDER = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 
 
 def _launch(kernel, arr, inputs, device):
     wp.launch(kernel, dim=arr.size, inputs=inputs, device=device)
+
+
+def _reduce(kernel, arr, inputs, device):
+    """A reduction kernel over the items of ``arr`` (fluid/reduce.py)."""
+    launch_reduce(kernel, arr.size, inputs, device)
 
 
 def _face_shapes(shape):
@@ -69,7 +75,8 @@ class _Advector:
         self.cell_bar = [z3(grid.shape) for _ in range(4)] if cell_mc else None
         """Reverse-step results of the four fields (MacCormack)."""
         fs = _face_shapes(grid.shape)
-        self.dep_face = [wp.zeros(s, dtype=wp.vec3, device=device) for s in fs]
+        # the semi-Lagrangian velocity traces each face inside its advection kernel
+        self.dep_face = [wp.zeros(s, dtype=wp.vec3, device=device) for s in fs] if face_mc else None
         self.dep_face_fwd = [wp.zeros(s, dtype=wp.vec3, device=device) for s in fs] if face_mc else None
         self.face_hat = [z3(s) for s in fs] if face_mc else None
         self.face_bar = [z3(s) for s in fs] if face_mc else None
@@ -99,15 +106,15 @@ class _Advector:
         d = self.device
         mc = scheme == "maccormack"
         comps = (u, v, w)
+        if not mc:
+            for c in range(3):
+                _launch(K.advect_face_traced, comps[c], [u, v, w, comps[c], outs[c], c, dtdx], d)
+            return
         for c in range(3):
-            fwd = self.dep_face_fwd[c] if mc else self.dep_face[c]
             _launch(K.trace_kernel, self.dep_face[c],
-                    [u, v, w, self.dep_face[c], fwd, _FACE_OFFSETS[c], dtdx, int(mc)], d)
+                    [u, v, w, self.dep_face[c], self.dep_face_fwd[c], _FACE_OFFSETS[c], dtdx, 1], d)
         for c in range(3):
             f = comps[c]
-            if not mc:
-                _launch(K.advect_face_sl, f, [f, outs[c], self.dep_face[c], c], d)
-                continue
             hat, bar = self.face_hat[c], self.face_bar[c]
             _launch(K.advect_face_sl, f, [f, hat, self.dep_face[c], c], d)
             _launch(K.advect_face_sl, f, [hat, bar, self.dep_face_fwd[c], c], d)
@@ -149,7 +156,7 @@ class _Projector:
         scale = -rho / dt
         self.enforce(vel, solid, solid_velocity)
         self.acc.zero_()
-        _launch(K.divergence_rhs, self.rhs, [u, v, w, source, solid, self.rhs, inv_dx, scale, self.closed, self.acc], d)
+        _reduce(K.divergence_rhs, self.rhs, [u, v, w, source, solid, self.rhs, inv_dx, scale, self.closed, self.acc], d)
         if self.closed:
             _launch(K.remove_mean, self.rhs, [self.rhs, solid, self.acc], d)
         self.solver.solve(self.rhs, solid, pressure)
@@ -158,7 +165,7 @@ class _Projector:
             _launch(K.pressure_correct_face, vel[c],
                     [vel[c], pressure, solid, c, coef, self.walls_lo[c], self.walls_hi[c]], d)
         self.max_div.zero_()
-        _launch(K.divergence_error, self.div_error, [u, v, w, source, solid, self.div_error, inv_dx, 1.0 / scale,
+        _reduce(K.divergence_error, self.div_error, [u, v, w, source, solid, self.div_error, inv_dx, 1.0 / scale,
                                                      self.closed, self.acc, self.max_div], d)
 
 
@@ -261,7 +268,7 @@ class FluidSolver:
         _launch(K.release_solid_fuel, self.fuel, [self.fuel, self.solid], d)
         if conserve:
             self._fuel_acc.zero_()
-            _launch(K.fuel_budget, self.fuel, [self.fuel, self.solid, self.u, self.v, self.w, adv.open_lo,
+            _reduce(K.fuel_budget, self.fuel, [self.fuel, self.solid, self.u, self.v, self.w, adv.open_lo,
                                                adv.open_hi, g.cell_volume, g.dx * g.dx * dt, self._fuel_acc], d)
 
         # 2. advection with the velocity at the start of the step
@@ -273,7 +280,7 @@ class FluidSolver:
                   (sch["temperature"], sch["fuel"], sch["density"], sch["flame"]),
                   self.solid, (self.ambient_temperature, 0.0, 0.0, 0.0))
         if conserve:
-            _launch(K.fuel_sum, self._f_adv, [self._f_adv, self.solid, g.cell_volume, self._fuel_acc, 2], d)
+            _reduce(K.fuel_sum, self._f_adv, [self._f_adv, self.solid, g.cell_volume, self._fuel_acc, 2], d)
         adv.velocity(self.u, self.v, self.w, (self._u_adv, self._v_adv, self._w_adv), dtdx, sch["velocity"])
 
         # 3. combustion, cooling, dissipation -> canonical scalar fields and the source S
@@ -326,8 +333,7 @@ class FluidSolver:
         """Largest gas speed [m/s] (host read; once per frame for the CFL substep count)."""
         self._stat_max.zero_()
         nx, ny, nz = self.grid.shape
-        wp.launch(K.max_cell_speed, dim=nx * ny * nz, inputs=[self.u, self.v, self.w, ny, nz, self._stat_max],
-                  device=self.device)
+        launch_reduce(K.max_cell_speed, nx * ny * nz, [self.u, self.v, self.w, ny, nz, self._stat_max], self.device)
         return float(self._stat_max.numpy()[0])
 
     def stats(self) -> dict:
@@ -336,7 +342,7 @@ class FluidSolver:
         ``pressure_iterations``, ``pressure_residual``, ``fuel_total`` [kg], ``smoke_total`` [kg]."""
         self._stat_max.zero_()
         self._stat_sum.zero_()
-        _launch(K.field_stats, self.fuel, [self.temperature, self.fuel, self.density, self.solid,
+        _reduce(K.field_stats, self.fuel, [self.temperature, self.fuel, self.density, self.solid,
                                            self.grid.cell_volume, self._stat_max, self._stat_sum], self.device)
         mx = self._stat_max.numpy()
         sums = self._stat_sum.numpy()
@@ -395,7 +401,7 @@ def divergence(u, v, w, grid: FluidGrid, source=None, solid=None):
     out = _zeros_like_grid(grid, device)
     acc = wp.zeros(2, dtype=wp.float64, device=device)
     mx = wp.zeros(1, dtype=float, device=device)
-    _launch(K.divergence_error, out, [u, v, w, source, solid, out, 1.0 / grid.dx, 0.0, 0, acc, mx], device)
+    _reduce(K.divergence_error, out, [u, v, w, source, solid, out, 1.0 / grid.dx, 0.0, 0, acc, mx], device)
     return out
 
 

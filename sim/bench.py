@@ -77,6 +77,8 @@ def add_parser(sub):
     b.add_argument("--no-poisson", dest="poisson", action="store_false", help="skip the stand-alone Poisson solve")
     b.add_argument("--json", metavar="FILE", help="write all figures to FILE")
     b.add_argument("--peer", choices=("taichi",), help="also solve the Poisson problem with Taichi's MGPCG")
+    b.add_argument("--profile", action="store_true",
+                   help="also print the GPU time of every kernel of a direct substep and solve (always in the JSON)")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -194,6 +196,11 @@ class StageClock:
         self._stage, self._t = stage, now
 
 
+def _no_clock(stage):
+    """A stage clock that measures nothing: ``Simulation.substep(dt, timer=_no_clock)`` runs one
+    direct (uncaptured) substep."""
+
+
 def _time_ms(wp, device, fn, count, repeats):
     """Median over ``repeats`` of the mean wall time [ms] of ``count`` calls of fn, synchronised."""
     samples = []
@@ -235,6 +242,45 @@ def copy_bandwidth(wp, device, elements, count, repeats) -> dict:
     return {"elements": elements, "bytes": nbytes,
             "wp_copy_ms": ms_copy, "wp_copy_GBps": nbytes / (ms_copy * 1e6),
             "flat_kernel_ms": ms_kernel, "flat_kernel_GBps": nbytes / (ms_kernel * 1e6)}
+
+
+# ------------------------------------------------------------------------------------------------
+# per-kernel GPU times
+
+def kernel_profile(wp, device, fn, count, top=30):
+    """GPU time per kernel of ``fn`` (one direct, uncaptured substep or solve), from Warp's CUDA
+    activity timing over ``count`` calls: {"total_ms": kernel time per call, "launches": launches
+    per call, "kernels": [{"name", "ms" (per call), "launches" (per call), "share"}...]} for the
+    ``top`` kernels by time. Launch gaps are not kernel time, so ``total_ms`` is below the wall
+    time of a direct call and the difference is launch overhead and host work. None on the CPU
+    (Warp times CUDA activity only)."""
+    if wp.get_device(device).is_cpu:
+        return None
+    fn()
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    for _ in range(count):
+        fn()
+    results = wp.timing_end()
+    per = {}
+    for r in results:
+        ms, n = per.get(r.name, (0.0, 0))
+        per[r.name] = (ms + r.elapsed, n + 1)
+    total = sum(ms for ms, _ in per.values()) / count
+    rows = sorted(per.items(), key=lambda kv: -kv[1][0])
+    return {"total_ms": total, "launches": sum(n for _, n in per.values()) / count, "calls": count,
+            "kernels": [{"name": name, "ms": ms / count, "launches": n / count,
+                         "share": (ms / count) / total if total > 0 else 0.0}
+                        for name, (ms, n) in rows[:top]]}
+
+
+def profile_table(prof, title) -> str:
+    """The per-kernel table of ``kernel_profile``'s result."""
+    if not prof:
+        return f"{title}: no kernel profile (CUDA only)"
+    lines = [f"{title}: {prof['total_ms']:.3f} ms of kernels in {prof['launches']:.0f} launches per call"]
+    for k in prof["kernels"]:
+        lines.append(f"  {k['ms']:9.4f} ms {100 * k['share']:5.1f}% {k['launches']:7.1f}x  {k['name']}")
+    return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -314,6 +360,7 @@ def bench_scene(wp, name, res, device, capture, repeats, warmup, per_repeat, cop
         "pressure_iterations": statistics.median(iters), "pressure_iterations_max": max(iters),
         "pressure_residual": max(resid), "pressure_tolerance": scene.fluid.pressure_tolerance,
         "kernels": _kernel_figures(wp, sim, copy, per_repeat, repeats),
+        "kernel_profile": kernel_profile(wp, sim.device, lambda: sim.substep(dt, timer=_no_clock), min(repeats, 5)),
     }
     stats = sim.stats()
     rec["max_temperature"] = stats["fluid"]["max_temperature"]
@@ -369,7 +416,8 @@ def bench_poisson(wp, n, device, tolerance, repeats) -> dict:
     ms = _time_ms(wp, device, run, 1, repeats)
     st = ps.stats()
     return {"ms": ms, "iterations": st["iterations"], "residual": st["residual"],
-            "true_residual": poisson_residual(x.numpy(), b), "tolerance": tolerance}
+            "true_residual": poisson_residual(x.numpy(), b), "tolerance": tolerance,
+            "kernel_profile": kernel_profile(wp, device, solve, 3)}
 
 
 def taichi_available() -> bool:
@@ -536,6 +584,12 @@ def main(args) -> int:
             log(msg)
     save()
     print(table(out))
+    if args.profile:
+        for name, per in out.get("scenes", {}).items():
+            for res, r in per.items():
+                print("\n" + profile_table(r["kernel_profile"], f"{name} {res}^3 direct substep"))
+        for res, p in out.get("poisson", {}).items():
+            print("\n" + profile_table(p["kernel_profile"], f"poisson {res}^3 direct solve"))
     if args.json:
         print(f"figures: {os.path.abspath(args.json)}")
     return 0
