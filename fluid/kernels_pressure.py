@@ -62,163 +62,45 @@ def _decode(c: int, ny: int, nz: int) -> wp.vec3i:
 
 
 @wp.func
-def _stencil(
-    x: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
-    c: int,
-    i: int,
-    j: int,
-    k: int,
-    nx: int,
-    ny: int,
-    nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
-) -> wp.vec2:
-    """Returns (n_c, sum of x over the fluid neighbours) for cell c = (i, j, k)."""
-    sj = nz
+def _nsum(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> float:
+    """Sum of x over the (up to six) in-grid neighbours of cell c = (i, j, k). x must be zero on
+    inactive cells (every array the solver applies A to is), so this is the sum over the fluid
+    neighbours of the matrix row."""
     si = ny * nz
-    cnt = float(0.0)
     s = float(0.0)
     if i > 0:
-        m = mask[c - si]
-        cnt += m
-        s += m * x[c - si]
-    elif open_lo[0] != 0:
-        cnt += 1.0
+        s += x[c - si]
     if i < nx - 1:
-        m = mask[c + si]
-        cnt += m
-        s += m * x[c + si]
-    elif open_hi[0] != 0:
-        cnt += 1.0
+        s += x[c + si]
     if j > 0:
-        m = mask[c - sj]
-        cnt += m
-        s += m * x[c - sj]
-    elif open_lo[1] != 0:
-        cnt += 1.0
+        s += x[c - nz]
     if j < ny - 1:
-        m = mask[c + sj]
-        cnt += m
-        s += m * x[c + sj]
-    elif open_hi[1] != 0:
-        cnt += 1.0
+        s += x[c + nz]
     if k > 0:
-        m = mask[c - 1]
-        cnt += m
-        s += m * x[c - 1]
-    elif open_lo[2] != 0:
-        cnt += 1.0
+        s += x[c - 1]
     if k < nz - 1:
-        m = mask[c + 1]
-        cnt += m
-        s += m * x[c + 1]
-    elif open_hi[2] != 0:
-        cnt += 1.0
-    return wp.vec2(cnt, s)
+        s += x[c + 1]
+    return s
 
 
 @wp.func
-def _stencil64(
-    x: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
-    c: int,
-    i: int,
-    j: int,
-    k: int,
-    nx: int,
-    ny: int,
-    nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
-) -> wp.vec2d:
-    """``_stencil`` accumulated in float64."""
-    sj = nz
+def _nsum64(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> wp.float64:
+    """``_nsum`` accumulated in float64 (the true residual near convergence)."""
     si = ny * nz
-    cnt = wp.float64(0.0)
     s = wp.float64(0.0)
     if i > 0:
-        m = wp.float64(mask[c - si])
-        cnt += m
-        s += m * wp.float64(x[c - si])
-    elif open_lo[0] != 0:
-        cnt += wp.float64(1.0)
+        s += wp.float64(x[c - si])
     if i < nx - 1:
-        m = wp.float64(mask[c + si])
-        cnt += m
-        s += m * wp.float64(x[c + si])
-    elif open_hi[0] != 0:
-        cnt += wp.float64(1.0)
+        s += wp.float64(x[c + si])
     if j > 0:
-        m = wp.float64(mask[c - sj])
-        cnt += m
-        s += m * wp.float64(x[c - sj])
-    elif open_lo[1] != 0:
-        cnt += wp.float64(1.0)
+        s += wp.float64(x[c - nz])
     if j < ny - 1:
-        m = wp.float64(mask[c + sj])
-        cnt += m
-        s += m * wp.float64(x[c + sj])
-    elif open_hi[1] != 0:
-        cnt += wp.float64(1.0)
+        s += wp.float64(x[c + nz])
     if k > 0:
-        m = wp.float64(mask[c - 1])
-        cnt += m
-        s += m * wp.float64(x[c - 1])
-    elif open_lo[2] != 0:
-        cnt += wp.float64(1.0)
+        s += wp.float64(x[c - 1])
     if k < nz - 1:
-        m = wp.float64(mask[c + 1])
-        cnt += m
-        s += m * wp.float64(x[c + 1])
-    elif open_hi[2] != 0:
-        cnt += wp.float64(1.0)
-    return wp.vec2d(cnt, s)
-
-
-@wp.func
-def _count(
-    mask: wp.array(dtype=float),
-    c: int,
-    i: int,
-    j: int,
-    k: int,
-    nx: int,
-    ny: int,
-    nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
-) -> float:
-    """n_c: faces of cell c towards a fluid neighbour or an open domain face."""
-    sj = nz
-    si = ny * nz
-    cnt = float(0.0)
-    if i > 0:
-        cnt += mask[c - si]
-    elif open_lo[0] != 0:
-        cnt += 1.0
-    if i < nx - 1:
-        cnt += mask[c + si]
-    elif open_hi[0] != 0:
-        cnt += 1.0
-    if j > 0:
-        cnt += mask[c - sj]
-    elif open_lo[1] != 0:
-        cnt += 1.0
-    if j < ny - 1:
-        cnt += mask[c + sj]
-    elif open_hi[1] != 0:
-        cnt += 1.0
-    if k > 0:
-        cnt += mask[c - 1]
-    elif open_lo[2] != 0:
-        cnt += 1.0
-    if k < nz - 1:
-        cnt += mask[c + 1]
-    elif open_hi[2] != 0:
-        cnt += 1.0
-    return cnt
+        s += wp.float64(x[c + 1])
+    return s
 
 
 # --------------------------------------------------------------------------------------------
@@ -312,6 +194,55 @@ def build_coarse_mask(
                         if fk < fz:
                             m = wp.max(m, mask_f[(fi * fy + fj) * fz + fk])
     mask_c[c] = m
+
+
+@wp.kernel
+def build_diag(
+    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
+    nx: int,
+    ny: int,
+    nz: int,
+    open_lo: wp.vec3i,
+    open_hi: wp.vec3i,
+):
+    """diag = n_c on active cells (faces toward an active neighbour or an open domain face), 0
+    elsewhere: the matrix diagonal times h^2, and the activity test of the stencil kernels
+    (diag > 0). A coarse active cell with no active neighbour and no open face gets 0 too: it
+    has no coupling to any other cell, and the stencil kernels leave it out consistently."""
+    c = wp.tid()
+    d = float(0.0)
+    if mask[c] > 0.0:
+        ijk = _decode(c, ny, nz)
+        i = ijk[0]
+        j = ijk[1]
+        k = ijk[2]
+        si = ny * nz
+        if i > 0:
+            d += mask[c - si]
+        elif open_lo[0] != 0:
+            d += 1.0
+        if i < nx - 1:
+            d += mask[c + si]
+        elif open_hi[0] != 0:
+            d += 1.0
+        if j > 0:
+            d += mask[c - nz]
+        elif open_lo[1] != 0:
+            d += 1.0
+        if j < ny - 1:
+            d += mask[c + nz]
+        elif open_hi[1] != 0:
+            d += 1.0
+        if k > 0:
+            d += mask[c - 1]
+        elif open_lo[2] != 0:
+            d += 1.0
+        if k < nz - 1:
+            d += mask[c + 1]
+        elif open_hi[2] != 0:
+            d += 1.0
+    diag[c] = d
 
 
 # --------------------------------------------------------------------------------------------
@@ -433,22 +364,20 @@ def prepare_guess(
 def residual(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     r: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
     inv_h2: float,
 ):
-    """r = mask * (b - A x) in float32 (multigrid levels). Flat launch over the cells."""
+    """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
     c = wp.tid()
     v = float(0.0)
-    if mask[c] > 0.0:
+    dc = diag[c]
+    if dc > 0.0:
         ijk = _decode(c, ny, nz)
-        st = _stencil(x, mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
-        v = b[c] - inv_h2 * (st[0] * x[c] - st[1])
+        v = b[c] - inv_h2 * (dc * x[c] - _nsum(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
     r[c] = v
 
 
@@ -457,38 +386,37 @@ def residual_norm(
     x: wp.array(dtype=float),
     xlo: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     r: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
     inv_h2: wp.float64,
     scalars: wp.array(dtype=wp.float64),
     slot: int,
     store: int,
+    n: int,
     blocks: int,
 ):
     """The true residual b - A x of the stored float32 x, evaluated in float64 (near convergence
     b and A x cancel to a few digits, which float32 arithmetic would swamp): ||b - A x||^2 is
     accumulated into scalars[slot]. The residual of the compensated solution x + x_lo (x_lo: the
     float32 rounding error of x, see ``update_solution``), ||b - A (x + x_lo)||^2, goes into
-    S_RACC. ``store`` 1 writes r = mask * (b - A (x + x_lo)), 2 writes r = mask * (b - A x)."""
+    S_RACC. ``store`` 1 writes r = b - A (x + x_lo), 2 writes r = b - A x (0 on inactive cells).
+    A reduction (fluid/reduce.py)."""
     blk, lane = wp.tid()
     gs = grid_stride(blk, lane, blocks)
-    n = nx * ny * nz
     acc = wp.float64(0.0)
     acc_c = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
         v = wp.float64(0.0)
         w = wp.float64(0.0)
-        if mask[c] > 0.0:
+        dc = diag[c]
+        if dc > 0.0:
             ijk = _decode(c, ny, nz)
-            st = _stencil64(x, mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
-            sl = _stencil64(xlo, mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
-            v = wp.float64(b[c]) - inv_h2 * (st[0] * wp.float64(x[c]) - st[1])
-            w = v - inv_h2 * (sl[0] * wp.float64(xlo[c]) - sl[1])
+            d64 = wp.float64(dc)
+            v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - _nsum64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
+            w = v - inv_h2 * (d64 * wp.float64(xlo[c]) - _nsum64(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
         if store == 1:
             r[c] = wp.float32(w)
         elif store == 2:
@@ -550,27 +478,26 @@ def update_direction(
 @wp.kernel
 def matvec_dot(
     d: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
     inv_h2: float,
     scalars: wp.array(dtype=wp.float64),
+    n: int,
     blocks: int,
 ):
     """Accumulates d . (A d) into S_DQ (A d itself is not stored: the CG residual is replaced by
-    the true residual every iteration, so the recursive update r -= alpha A d is not needed)."""
+    the true residual every iteration, so the recursive update r -= alpha A d is not needed).
+    A reduction (fluid/reduce.py)."""
     blk, lane = wp.tid()
     gs = grid_stride(blk, lane, blocks)
-    n = nx * ny * nz
     acc = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
-        if mask[c] > 0.0:
+        dc = diag[c]
+        if dc > 0.0:
             ijk = _decode(c, ny, nz)
-            st = _stencil(d, mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
-            v = inv_h2 * (st[0] * d[c] - st[1])
+            v = inv_h2 * (dc * d[c] - _nsum(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
             acc += wp.float64(v) * wp.float64(d[c])
     block_sum(scalars, S_DQ, acc)
 
@@ -663,7 +590,7 @@ def finalize_residual(scalars: wp.array(dtype=wp.float64), residual_out: wp.arra
 def polish_colour(
     x: wp.array(dtype=float),
     r: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
@@ -697,11 +624,11 @@ def polish_colour(
     if k >= nz:
         return
     c = (i * ny + j) * nz + k
-    if mask[c] <= 0.0:
+    dc = wp.float64(diag[c])
+    if dc <= wp.float64(0.0):
         return
-    st = _stencil64(r, mask, c, i, j, k, nx, ny, nz, open_lo, open_hi)
     # fluid neighbours: the faces of n_c that are not open domain faces
-    nf = st[0]
+    nf = dc
     if i == 0 and open_lo[0] != 0:
         nf -= wp.float64(1.0)
     if i == nx - 1 and open_hi[0] != 0:
@@ -715,8 +642,8 @@ def polish_colour(
     if k == nz - 1 and open_hi[2] != 0:
         nf -= wp.float64(1.0)
     rc = wp.float64(r[c])
-    g = inv_h2 * (st[0] * rc - st[1])  # (A r)_c = A e_c . r
-    a = inv_h2 * inv_h2 * (st[0] * st[0] + nf)  # ||A e_c||^2
+    g = inv_h2 * (dc * rc - _nsum64(r, c, i, j, k, nx, ny, nz))  # (A r)_c = A e_c . r
+    a = inv_h2 * inv_h2 * (dc * dc + nf)  # ||A e_c||^2
     if a <= wp.float64(0.0):
         return
     xc = x[c]
@@ -726,26 +653,26 @@ def polish_colour(
         return
     x[c] = xn
     s = dl * inv_h2
-    r[c] = wp.float32(rc - st[0] * s)
+    r[c] = wp.float32(rc - dc * s)
     sj = nz
     si = ny * nz
     if i > 0:
-        if mask[c - si] > 0.0:
+        if diag[c - si] > 0.0:
             r[c - si] = wp.float32(wp.float64(r[c - si]) + s)
     if i < nx - 1:
-        if mask[c + si] > 0.0:
+        if diag[c + si] > 0.0:
             r[c + si] = wp.float32(wp.float64(r[c + si]) + s)
     if j > 0:
-        if mask[c - sj] > 0.0:
+        if diag[c - sj] > 0.0:
             r[c - sj] = wp.float32(wp.float64(r[c - sj]) + s)
     if j < ny - 1:
-        if mask[c + sj] > 0.0:
+        if diag[c + sj] > 0.0:
             r[c + sj] = wp.float32(wp.float64(r[c + sj]) + s)
     if k > 0:
-        if mask[c - 1] > 0.0:
+        if diag[c - 1] > 0.0:
             r[c - 1] = wp.float32(wp.float64(r[c - 1]) + s)
     if k < nz - 1:
-        if mask[c + 1] > 0.0:
+        if diag[c + 1] > 0.0:
             r[c + 1] = wp.float32(wp.float64(r[c + 1]) + s)
 
 
@@ -754,28 +681,56 @@ def polish_colour(
 # --------------------------------------------------------------------------------------------
 
 
+@wp.func
+def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=float), n: int, h2: float) -> float:
+    """The value the first red half sweep gives red cell n: h^2 b / n_c, 0 if inactive."""
+    dn = diag[n]
+    v = float(0.0)
+    if dn > 0.0:
+        v = h2 * b[n] / dn
+    return v
+
+
 @wp.kernel
 def smooth_first(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
     h2: float,
-    colour: int,
 ):
-    """The first Gauss-Seidel half sweep from x = 0: cells of ``colour`` ((i+j+k) % 2) get
-    h^2 b / n_c (their neighbours are all zero), all others 0. Full flat launch."""
+    """The first red-black sweep from x = 0 in one launch: red cells ((i+j+k) even) get
+    h^2 b / n_c (their neighbours are all zero), black cells (h^2 b + sum of their red
+    neighbours' new values) / n_c, computed from those neighbours' b and n_c. Equals the two
+    half sweeps it replaces; full flat launch, writes every cell (0 off the active ones)."""
     c = wp.tid()
-    ijk = _decode(c, ny, nz)
     v = float(0.0)
-    if mask[c] > 0.0 and ((ijk[0] + ijk[1] + ijk[2]) & 1) == colour:
-        cnt = _count(mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi)
-        if cnt > 0.0:
-            v = h2 * b[c] / cnt
+    dc = diag[c]
+    if dc > 0.0:
+        ijk = _decode(c, ny, nz)
+        i = ijk[0]
+        j = ijk[1]
+        k = ijk[2]
+        if ((i + j + k) & 1) == 0:
+            v = h2 * b[c] / dc
+        else:
+            si = ny * nz
+            s = float(0.0)
+            if i > 0:
+                s += _first_red(b, diag, c - si, h2)
+            if i < nx - 1:
+                s += _first_red(b, diag, c + si, h2)
+            if j > 0:
+                s += _first_red(b, diag, c - nz, h2)
+            if j < ny - 1:
+                s += _first_red(b, diag, c + nz, h2)
+            if k > 0:
+                s += _first_red(b, diag, c - 1, h2)
+            if k < nz - 1:
+                s += _first_red(b, diag, c + 1, h2)
+            v = (h2 * b[c] + s) / dc
     x[c] = v
 
 
@@ -783,13 +738,11 @@ def smooth_first(
 def smooth_colour(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    mask: wp.array(dtype=float),
+    diag: wp.array(dtype=float),
     nx: int,
     ny: int,
     nz: int,
     half_nz: int,
-    open_lo: wp.vec3i,
-    open_hi: wp.vec3i,
     h2: float,
     colour: int,
 ):
@@ -804,12 +757,9 @@ def smooth_colour(
     if k >= nz:
         return
     c = (i * ny + j) * nz + k
-    if mask[c] > 0.0:
-        st = _stencil(x, mask, c, i, j, k, nx, ny, nz, open_lo, open_hi)
-        v = float(0.0)
-        if st[0] > 0.0:
-            v = (h2 * b[c] + st[1]) / st[0]
-        x[c] = v
+    dc = diag[c]
+    if dc > 0.0:
+        x[c] = (h2 * b[c] + _nsum(x, c, i, j, k, nx, ny, nz)) / dc
 
 
 @wp.func

@@ -86,6 +86,7 @@ class _Level:
     shape: tuple[int, int, int]
     h: float  # cell size of this level [m]
     mask: wp.array  # 1 on active cells, 0 elsewhere
+    diag: wp.array  # n_c (faces toward active cells or open faces) on active cells, 0 elsewhere
     x: wp.array  # correction (level 0: the preconditioned residual z)
     b: wp.array  # right-hand side (level 0: the CG residual r)
     tmp: wp.array  # residual b - A x, restricted to the next level
@@ -220,7 +221,8 @@ class PressureSolver:
                 rhs = wp.zeros(m, dtype=float, device=dev)
             tmp = wp.zeros(m, dtype=float, device=dev) if lvl < len(shapes) - 1 else None
             mask = wp.zeros(m, dtype=float, device=dev)
-            self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, x, rhs, tmp))
+            diag = wp.zeros(m, dtype=float, device=dev)
+            self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, diag, x, rhs, tmp))
 
     # ------------------------------------------------------------------------------------------
     # public API
@@ -288,8 +290,8 @@ class PressureSolver:
         wp.launch_tiled(
             K.residual_norm,
             dim=[self._blocks],
-            inputs=[x, self._xlo, self._b, self.levels[0].mask, self._r, nx, ny, nz, self._open_lo, self._open_hi,
-                    self._inv_h2_64, self._scalars, K.S_RNORM, store, self._blocks],
+            inputs=[x, self._xlo, self._b, self.levels[0].diag, self._r, nx, ny, nz, self._inv_h2_64,
+                    self._scalars, K.S_RNORM, store, self._n, self._blocks],
             block_dim=BLOCK_DIM,
             device=self.device,
         )
@@ -309,6 +311,13 @@ class PressureSolver:
                 K.build_coarse_mask,
                 dim=coarse.count,
                 inputs=[fine.mask, coarse.mask, fx, fy, fz, coarse.shape[1], coarse.shape[2]],
+                device=self.device,
+            )
+        for lev in self.levels:
+            wp.launch(
+                K.build_diag,
+                dim=lev.count,
+                inputs=[lev.mask, lev.diag, *lev.shape, self._open_lo, self._open_hi],
                 device=self.device,
             )
 
@@ -354,7 +363,7 @@ class PressureSolver:
         wp.launch_tiled(
             K.matvec_dot,
             dim=[self._blocks],
-            inputs=[self._d, mask, nx, ny, nz, self._open_lo, self._open_hi, inv_h2, self._scalars, self._blocks],
+            inputs=[self._d, self.levels[0].diag, nx, ny, nz, inv_h2, self._scalars, self._n, self._blocks],
             block_dim=BLOCK_DIM,
             device=dev,
         )
@@ -379,7 +388,7 @@ class PressureSolver:
                 wp.launch(
                     K.polish_colour,
                     dim=nx * ny * n7,
-                    inputs=[x, self._r, self.levels[0].mask, nx, ny, nz, n7, self._open_lo, self._open_hi,
+                    inputs=[x, self._r, self.levels[0].diag, nx, ny, nz, n7, self._open_lo, self._open_hi,
                             self._inv_h2_64, colour],
                     device=self.device,
                 )
@@ -401,23 +410,23 @@ class PressureSolver:
     # multigrid
     # ------------------------------------------------------------------------------------------
 
-    def _smooth(self, lev: _Level, colour: int, first: bool = False) -> None:
+    def _smooth(self, lev: _Level, colour: int) -> None:
         nx, ny, nz = lev.shape
-        h2 = lev.h * lev.h
-        if first:
-            wp.launch(
-                K.smooth_first,
-                dim=lev.count,
-                inputs=[lev.x, lev.b, lev.mask, nx, ny, nz, self._open_lo, self._open_hi, h2, colour],
-                device=self.device,
-            )
-        else:
-            wp.launch(
-                K.smooth_colour,
-                dim=nx * ny * lev.half_nz,
-                inputs=[lev.x, lev.b, lev.mask, nx, ny, nz, lev.half_nz, self._open_lo, self._open_hi, h2, colour],
-                device=self.device,
-            )
+        wp.launch(
+            K.smooth_colour,
+            dim=nx * ny * lev.half_nz,
+            inputs=[lev.x, lev.b, lev.diag, nx, ny, nz, lev.half_nz, lev.h * lev.h, colour],
+            device=self.device,
+        )
+
+    def _smooth_first(self, lev: _Level) -> None:
+        """The first symmetric half (red, then black) of a sweep from x = 0, in one launch."""
+        wp.launch(
+            K.smooth_first,
+            dim=lev.count,
+            inputs=[lev.x, lev.b, lev.diag, *lev.shape, lev.h * lev.h],
+            device=self.device,
+        )
 
     def _vcycle(self) -> None:
         """z = M^-1 r by one V-cycle from a zero guess on every level (reads self._r, writes
@@ -428,8 +437,7 @@ class PressureSolver:
         last = len(levels) - 1
         for lvl in range(last):
             lev = levels[lvl]
-            self._smooth(lev, 0, first=True)
-            self._smooth(lev, 1)
+            self._smooth_first(lev)
             for _ in range(self.smoothing_sweeps - 1):
                 self._smooth(lev, 0)
                 self._smooth(lev, 1)
@@ -437,8 +445,7 @@ class PressureSolver:
             wp.launch(
                 K.residual,
                 dim=lev.count,
-                inputs=[lev.x, lev.b, lev.mask, lev.tmp, nx, ny, nz, self._open_lo, self._open_hi,
-                        1.0 / (lev.h * lev.h)],
+                inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, 1.0 / (lev.h * lev.h)],
                 device=dev,
             )
             coarse = levels[lvl + 1]
@@ -451,8 +458,7 @@ class PressureSolver:
             )
         # coarsest level: symmetric Gauss-Seidel, forward (red, black) then backward (black, red)
         lev = levels[last]
-        self._smooth(lev, 0, first=True)
-        self._smooth(lev, 1)
+        self._smooth_first(lev)
         for _ in range(self.coarse_sweeps - 1):
             self._smooth(lev, 0)
             self._smooth(lev, 1)
