@@ -524,39 +524,41 @@ def hot_region(temperature: wp.array3d(dtype=float), lo: wp.vec3, hi: wp.vec3, t
 # ------------------------------------------------------------------------------------------------
 # forces
 
-@wp.kernel
-def cell_velocity(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
-                  out: wp.array3d(dtype=wp.vec3)):
-    """Cell-centred velocity [m/s]: mean of the two faces per axis."""
-    tid = wp.tid()
-    c = decode(tid, out.shape[1], out.shape[2])
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    out[i, j, k] = wp.vec3(0.5 * (u[i, j, k] + u[i + 1, j, k]), 0.5 * (v[i, j, k] + v[i, j + 1, k]),
-                           0.5 * (w[i, j, k] + w[i, j, k + 1]))
+@wp.func
+def cell_velocity_at(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                     i: int, j: int, k: int) -> wp.vec3:
+    """Cell-centred velocity [m/s] of cell (i, j, k): the mean of its two faces per axis."""
+    return wp.vec3(0.5 * (u[i, j, k] + u[i + 1, j, k]), 0.5 * (v[i, j, k] + v[i, j + 1, k]),
+                   0.5 * (w[i, j, k] + w[i, j, k + 1]))
 
 
 @wp.func
-def central_diff_vec(f: wp.array3d(dtype=wp.vec3), c: wp.vec3i, axis: int, inv_dx: float) -> wp.vec3:
-    """d f / d x_axis at cell c: central difference, one-sided at the domain ends."""
+def central_diff_vel(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                     c: wp.vec3i, axis: int, n: int, inv_dx: float) -> wp.vec3:
+    """d u_cell / d x_axis at cell c (n cells along that axis): central difference of the
+    cell-centred velocity, one-sided at the domain ends."""
     d = axis_unit(axis)
-    n = f.shape[axis]
     a = wp.max(c[axis] - 1, 0)
     b = wp.min(c[axis] + 1, n - 1)
     pa = c + d * (a - c[axis])
     pb = c + d * (b - c[axis])
-    return (f[pb[0], pb[1], pb[2]] - f[pa[0], pa[1], pa[2]]) * (inv_dx / float(b - a))
+    return (cell_velocity_at(u, v, w, pb[0], pb[1], pb[2]) - cell_velocity_at(u, v, w, pa[0], pa[1], pa[2])) * (
+        inv_dx / float(b - a))
 
 
 @wp.kernel
-def vorticity(vel: wp.array3d(dtype=wp.vec3), omega: wp.array3d(dtype=wp.vec3), inv_dx: float):
-    """Cell-centred vorticity curl(u) [1/s]."""
+def vorticity(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+              omega: wp.array3d(dtype=wp.vec3), inv_dx: float):
+    """Cell-centred vorticity curl(u) [1/s] of the cell-centred velocity, computed from the MAC
+    faces in one pass (no cell-velocity array between)."""
     tid = wp.tid()
-    c = decode(tid, vel.shape[1], vel.shape[2])
-    dx_ = central_diff_vec(vel, c, 0, inv_dx)
-    dy_ = central_diff_vec(vel, c, 1, inv_dx)
-    dz_ = central_diff_vec(vel, c, 2, inv_dx)
+    nx = omega.shape[0]
+    ny = omega.shape[1]
+    nz = omega.shape[2]
+    c = decode(tid, ny, nz)
+    dx_ = central_diff_vel(u, v, w, c, 0, nx, inv_dx)
+    dy_ = central_diff_vel(u, v, w, c, 1, ny, inv_dx)
+    dz_ = central_diff_vel(u, v, w, c, 2, nz, inv_dx)
     omega[c[0], c[1], c[2]] = wp.vec3(dy_[2] - dz_[1], dz_[0] - dx_[2], dx_[1] - dy_[0])
 
 

@@ -233,7 +233,6 @@ class FluidSolver:
         self._t_adv, self._f_adv, self._d_adv, self._l_adv = z(shape), z(shape), z(shape), z(shape)
         self._force = wp.zeros(shape, dtype=wp.vec3, device=d)
         self._confine = params.vorticity_confinement > 0.0
-        self._vel_cell = wp.zeros(shape, dtype=wp.vec3, device=d) if self._confine else None
         self._omega = wp.zeros(shape, dtype=wp.vec3, device=d)
         self._fuel_acc = wp.zeros(3, dtype=wp.float64, device=d)
         self._stat_max = wp.zeros(2, dtype=float, device=d)
@@ -297,8 +296,7 @@ class FluidSolver:
 
         # 4. forces: buoyancy, smoke weight, vorticity confinement -> canonical velocity
         if self._confine:
-            _launch(K.cell_velocity, self._vel_cell, [self._u_adv, self._v_adv, self._w_adv, self._vel_cell], d)
-            _launch(K.vorticity, self._omega, [self._vel_cell, self._omega, 1.0 / g.dx], d)
+            _launch(K.vorticity, self._omega, [self._u_adv, self._v_adv, self._w_adv, self._omega, 1.0 / g.dx], d)
         _launch(K.cell_force, self._force,
                 [self.temperature, self.density, self._omega, self.solid, self._force, wp.vec3(*self.gravity),
                  self.ambient_temperature, p.buoyancy_thermal, p.buoyancy_smoke / p.air_density,
