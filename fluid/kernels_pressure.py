@@ -11,7 +11,11 @@ The operator (McAdams, Sifakis & Teran 2010, eq. 1 with cell-centred unknowns):
 
 where ``n_c`` counts the faces of cell c that lead to a fluid neighbour or to an open
 (Dirichlet, ghost value 0) domain face. Faces towards solid cells or wall domain faces (Neumann)
-contribute nothing. ``mask`` is 1.0 on the cells that take part in the solve, 0.0 elsewhere.
+contribute nothing. ``mask`` is 1.0 on the cells that take part in the solve, 0.0 elsewhere
+(restriction, prolongation and the masked reductions use it); ``diag`` (uint8, one byte a cell)
+holds n_c on those cells and 0 elsewhere, and is all the stencil kernels read of the geometry:
+every vector the solver applies A to is zero off the active cells, so the neighbour sum needs no
+per-neighbour mask, and ``diag > 0`` is the activity test.
 
 Reductions accumulate in float64 into a small ``scalars`` array (slot indices below): tiled
 launches with a grid-stride loop and one atomic add per block (fluid/reduce.py), so a reduction
@@ -199,7 +203,7 @@ def build_coarse_mask(
 @wp.kernel
 def build_diag(
     mask: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     nx: int,
     ny: int,
     nz: int,
@@ -242,7 +246,7 @@ def build_diag(
             d += mask[c + 1]
         elif open_hi[2] != 0:
             d += 1.0
-    diag[c] = d
+    diag[c] = wp.uint8(int(d))
 
 
 # --------------------------------------------------------------------------------------------
@@ -364,7 +368,7 @@ def prepare_guess(
 def residual(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     r: wp.array(dtype=float),
     nx: int,
     ny: int,
@@ -374,7 +378,7 @@ def residual(
     """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
     c = wp.tid()
     v = float(0.0)
-    dc = diag[c]
+    dc = float(diag[c])
     if dc > 0.0:
         ijk = _decode(c, ny, nz)
         v = b[c] - inv_h2 * (dc * x[c] - _nsum(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
@@ -386,7 +390,7 @@ def residual_norm(
     x: wp.array(dtype=float),
     xlo: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     r: wp.array(dtype=float),
     nx: int,
     ny: int,
@@ -411,7 +415,7 @@ def residual_norm(
     for c in range(gs[0], n, gs[1]):
         v = wp.float64(0.0)
         w = wp.float64(0.0)
-        dc = diag[c]
+        dc = float(diag[c])
         if dc > 0.0:
             ijk = _decode(c, ny, nz)
             d64 = wp.float64(dc)
@@ -478,7 +482,7 @@ def update_direction(
 @wp.kernel
 def matvec_dot(
     d: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     nx: int,
     ny: int,
     nz: int,
@@ -494,7 +498,7 @@ def matvec_dot(
     gs = grid_stride(blk, lane, blocks)
     acc = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
-        dc = diag[c]
+        dc = float(diag[c])
         if dc > 0.0:
             ijk = _decode(c, ny, nz)
             v = inv_h2 * (dc * d[c] - _nsum(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
@@ -590,7 +594,7 @@ def finalize_residual(scalars: wp.array(dtype=wp.float64), residual_out: wp.arra
 def polish_colour(
     x: wp.array(dtype=float),
     r: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     nx: int,
     ny: int,
     nz: int,
@@ -624,7 +628,7 @@ def polish_colour(
     if k >= nz:
         return
     c = (i * ny + j) * nz + k
-    dc = wp.float64(diag[c])
+    dc = wp.float64(float(diag[c]))
     if dc <= wp.float64(0.0):
         return
     # fluid neighbours: the faces of n_c that are not open domain faces
@@ -657,22 +661,22 @@ def polish_colour(
     sj = nz
     si = ny * nz
     if i > 0:
-        if diag[c - si] > 0.0:
+        if diag[c - si] > wp.uint8(0):
             r[c - si] = wp.float32(wp.float64(r[c - si]) + s)
     if i < nx - 1:
-        if diag[c + si] > 0.0:
+        if diag[c + si] > wp.uint8(0):
             r[c + si] = wp.float32(wp.float64(r[c + si]) + s)
     if j > 0:
-        if diag[c - sj] > 0.0:
+        if diag[c - sj] > wp.uint8(0):
             r[c - sj] = wp.float32(wp.float64(r[c - sj]) + s)
     if j < ny - 1:
-        if diag[c + sj] > 0.0:
+        if diag[c + sj] > wp.uint8(0):
             r[c + sj] = wp.float32(wp.float64(r[c + sj]) + s)
     if k > 0:
-        if diag[c - 1] > 0.0:
+        if diag[c - 1] > wp.uint8(0):
             r[c - 1] = wp.float32(wp.float64(r[c - 1]) + s)
     if k < nz - 1:
-        if diag[c + 1] > 0.0:
+        if diag[c + 1] > wp.uint8(0):
             r[c + 1] = wp.float32(wp.float64(r[c + 1]) + s)
 
 
@@ -682,9 +686,9 @@ def polish_colour(
 
 
 @wp.func
-def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=float), n: int, h2: float) -> float:
+def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int, h2: float) -> float:
     """The value the first red half sweep gives red cell n: h^2 b / n_c, 0 if inactive."""
-    dn = diag[n]
+    dn = float(diag[n])
     v = float(0.0)
     if dn > 0.0:
         v = h2 * b[n] / dn
@@ -695,7 +699,7 @@ def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=float), n: int, h2
 def smooth_first(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     nx: int,
     ny: int,
     nz: int,
@@ -707,7 +711,7 @@ def smooth_first(
     half sweeps it replaces; full flat launch, writes every cell (0 off the active ones)."""
     c = wp.tid()
     v = float(0.0)
-    dc = diag[c]
+    dc = float(diag[c])
     if dc > 0.0:
         ijk = _decode(c, ny, nz)
         i = ijk[0]
@@ -738,7 +742,7 @@ def smooth_first(
 def smooth_colour(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),
-    diag: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
     nx: int,
     ny: int,
     nz: int,
@@ -757,7 +761,7 @@ def smooth_colour(
     if k >= nz:
         return
     c = (i * ny + j) * nz + k
-    dc = diag[c]
+    dc = float(diag[c])
     if dc > 0.0:
         x[c] = (h2 * b[c] + _nsum(x, c, i, j, k, nx, ny, nz)) / dc
 

@@ -86,7 +86,7 @@ class _Level:
     shape: tuple[int, int, int]
     h: float  # cell size of this level [m]
     mask: wp.array  # 1 on active cells, 0 elsewhere
-    diag: wp.array  # n_c (faces toward active cells or open faces) on active cells, 0 elsewhere
+    diag: wp.array  # uint8 n_c (faces toward active cells or open faces) on active cells, 0 elsewhere
     x: wp.array  # correction (level 0: the preconditioned residual z)
     b: wp.array  # right-hand side (level 0: the CG residual r)
     tmp: wp.array  # residual b - A x, restricted to the next level
@@ -221,7 +221,7 @@ class PressureSolver:
                 rhs = wp.zeros(m, dtype=float, device=dev)
             tmp = wp.zeros(m, dtype=float, device=dev) if lvl < len(shapes) - 1 else None
             mask = wp.zeros(m, dtype=float, device=dev)
-            diag = wp.zeros(m, dtype=float, device=dev)
+            diag = wp.zeros(m, dtype=wp.uint8, device=dev)
             self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, diag, x, rhs, tmp))
 
     # ------------------------------------------------------------------------------------------
