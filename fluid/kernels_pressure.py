@@ -783,7 +783,7 @@ def _fold_weight(d: int, f: int, nf: int, fold_lo: float, fold_hi: float) -> flo
 @wp.kernel
 def restrict_residual(
     r_f: wp.array(dtype=float),
-    mask_c: wp.array(dtype=float),
+    diag_c: wp.array(dtype=wp.uint8),
     b_c: wp.array(dtype=float),
     fx: int,
     fy: int,
@@ -798,7 +798,7 @@ def restrict_residual(
     2010, sec. 4), plus the folded ghost weights at domain faces. r_f is zero off the fine active
     cells; inactive coarse cells get 0."""
     c = wp.tid()
-    if mask_c[c] <= 0.0:
+    if diag_c[c] == wp.uint8(0):
         b_c[c] = 0.0
         return
     ijk = _decode(c, cy, cz)
@@ -840,7 +840,7 @@ def _prolong_axis(f: int, nc: int, side: int, fold_lo: float, fold_hi: float) ->
 @wp.kernel
 def prolong_add(
     x_c: wp.array(dtype=float),
-    mask_f: wp.array(dtype=float),
+    diag_f: wp.array(dtype=wp.uint8),
     x_f: wp.array(dtype=float),
     fy: int,
     fz: int,
@@ -855,7 +855,7 @@ def prolong_add(
     inactive coarse cells; ghost coarse cells beyond a domain face are folded back (see
     ``_prolong_axis``)."""
     c = wp.tid()
-    if mask_f[c] <= 0.0:
+    if diag_f[c] == wp.uint8(0):
         return
     ijk = _decode(c, fy, fz)
     s = float(0.0)

@@ -452,7 +452,7 @@ class PressureSolver:
             wp.launch(
                 K.restrict_residual,
                 dim=coarse.count,
-                inputs=[lev.tmp, coarse.mask, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2],
+                inputs=[lev.tmp, coarse.diag, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2],
                         self._fold_lo, self._fold_hi],
                 device=dev,
             )
@@ -472,7 +472,7 @@ class PressureSolver:
             wp.launch(
                 K.prolong_add,
                 dim=lev.count,
-                inputs=[coarse.x, lev.mask, lev.x, lev.shape[1], lev.shape[2], cx, cy, cz, self._fold_lo,
+                inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], cx, cy, cz, self._fold_lo,
                         self._fold_hi],
                 device=dev,
             )
