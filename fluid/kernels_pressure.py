@@ -66,6 +66,17 @@ def _decode(c: int, ny: int, nz: int) -> wp.vec3i:
 
 
 @wp.func
+def _decode_fast(c: int, ny: int, nz: int, sh: wp.vec3i) -> wp.vec3i:
+    """``_decode`` with shifts and masks when ny and nz are powers of two (sh = (log2 nz, log2 ny,
+    log2 ceil(nz/2)), see ``grid_shifts``), else with integer division (sh[0] < 0). A uniform
+    branch: on the GPU the shift/mask decode lets a 7-point stencil run about 1.7 times faster
+    than the division (a 3-D launch decodes with division too)."""
+    if sh[0] >= 0:
+        return wp.vec3i(c >> (sh[0] + sh[1]), (c >> sh[0]) & (ny - 1), c & (nz - 1))
+    return _decode(c, ny, nz)
+
+
+@wp.func
 def _nsum(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> float:
     """Sum of x over the (up to six) in-grid neighbours of cell c = (i, j, k). x must be zero on
     inactive cells (every array the solver applies A to is), so this is the sum over the fluid
@@ -373,6 +384,7 @@ def residual(
     nx: int,
     ny: int,
     nz: int,
+    sh: wp.vec3i,
     inv_h2: float,
 ):
     """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
@@ -380,7 +392,7 @@ def residual(
     v = float(0.0)
     dc = float(diag[c])
     if dc > 0.0:
-        ijk = _decode(c, ny, nz)
+        ijk = _decode_fast(c, ny, nz, sh)
         v = b[c] - inv_h2 * (dc * x[c] - _nsum(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
     r[c] = v
 
@@ -395,6 +407,7 @@ def residual_norm(
     nx: int,
     ny: int,
     nz: int,
+    sh: wp.vec3i,
     inv_h2: wp.float64,
     scalars: wp.array(dtype=wp.float64),
     slot: int,
@@ -417,7 +430,7 @@ def residual_norm(
         w = wp.float64(0.0)
         dc = float(diag[c])
         if dc > 0.0:
-            ijk = _decode(c, ny, nz)
+            ijk = _decode_fast(c, ny, nz, sh)
             d64 = wp.float64(dc)
             v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - _nsum64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
             w = v - inv_h2 * (d64 * wp.float64(xlo[c]) - _nsum64(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
@@ -486,6 +499,7 @@ def matvec_dot(
     nx: int,
     ny: int,
     nz: int,
+    sh: wp.vec3i,
     inv_h2: float,
     scalars: wp.array(dtype=wp.float64),
     n: int,
@@ -500,7 +514,7 @@ def matvec_dot(
     for c in range(gs[0], n, gs[1]):
         dc = float(diag[c])
         if dc > 0.0:
-            ijk = _decode(c, ny, nz)
+            ijk = _decode_fast(c, ny, nz, sh)
             v = inv_h2 * (dc * d[c] - _nsum(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
             acc += wp.float64(v) * wp.float64(d[c])
     block_sum(scalars, S_DQ, acc)
@@ -703,6 +717,7 @@ def smooth_first(
     nx: int,
     ny: int,
     nz: int,
+    sh: wp.vec3i,
     h2: float,
 ):
     """The first red-black sweep from x = 0 in one launch: red cells ((i+j+k) even) get
@@ -713,7 +728,7 @@ def smooth_first(
     v = float(0.0)
     dc = float(diag[c])
     if dc > 0.0:
-        ijk = _decode(c, ny, nz)
+        ijk = _decode_fast(c, ny, nz, sh)
         i = ijk[0]
         j = ijk[1]
         k = ijk[2]
@@ -747,16 +762,26 @@ def smooth_colour(
     ny: int,
     nz: int,
     half_nz: int,
+    sh: wp.vec3i,
     h2: float,
     colour: int,
 ):
     """One red-black Gauss-Seidel half sweep over the cells with (i+j+k) % 2 == colour.
     Launched over nx * ny * ceil(nz/2) threads; each thread owns one cell of that colour."""
     t = wp.tid()
-    row = t // half_nz
-    kk = t - row * half_nz
-    i = row // ny
-    j = row - i * ny
+    i = int(0)
+    j = int(0)
+    kk = int(0)
+    if sh[0] >= 0:
+        kk = t & (half_nz - 1)
+        row = t >> sh[2]
+        i = row >> sh[1]
+        j = row & (ny - 1)
+    else:
+        row = t // half_nz
+        kk = t - row * half_nz
+        i = row // ny
+        j = row - i * ny
     k = 2 * kk + ((i + j + colour) & 1)
     if k >= nz:
         return
@@ -790,6 +815,7 @@ def restrict_residual(
     fz: int,
     cy: int,
     cz: int,
+    sh_c: wp.vec3i,
     fold_lo: wp.vec3,
     fold_hi: wp.vec3,
 ):
@@ -801,7 +827,7 @@ def restrict_residual(
     if diag_c[c] == wp.uint8(0):
         b_c[c] = 0.0
         return
-    ijk = _decode(c, cy, cz)
+    ijk = _decode_fast(c, cy, cz, sh_c)
     s = float(0.0)
     for di in range(4):
         fi = 2 * ijk[0] + di - 1
@@ -844,6 +870,7 @@ def prolong_add(
     x_f: wp.array(dtype=float),
     fy: int,
     fz: int,
+    sh_f: wp.vec3i,
     cx: int,
     cy: int,
     cz: int,
@@ -857,7 +884,7 @@ def prolong_add(
     c = wp.tid()
     if diag_f[c] == wp.uint8(0):
         return
-    ijk = _decode(c, fy, fz)
+    ijk = _decode_fast(c, fy, fz, sh_f)
     s = float(0.0)
     for a in range(2):
         ai = _prolong_axis(ijk[0], cx, a, fold_lo[0], fold_hi[0])

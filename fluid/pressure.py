@@ -79,6 +79,16 @@ POLISH_SWEEPS = 2
 """Sweeps of the rounding polish run when the CG loop ends above the tolerance."""
 
 
+def grid_shifts(shape) -> wp.vec3i:
+    """(log2 nz, log2 ny, log2 ceil(nz/2)) when ny and nz are powers of two (the stencil kernels
+    then decode a flat index with shifts and masks), else (-1, -1, -1) (integer division)."""
+    _, ny, nz = shape
+    half = (nz + 1) // 2
+    if all(m & (m - 1) == 0 for m in (ny, nz, half)):
+        return wp.vec3i(nz.bit_length() - 1, ny.bit_length() - 1, half.bit_length() - 1)
+    return wp.vec3i(-1, -1, -1)
+
+
 @dataclass
 class _Level:
     """Arrays of one multigrid level (all flat views of a C-ordered (nx, ny, nz) grid)."""
@@ -90,6 +100,7 @@ class _Level:
     x: wp.array  # correction (level 0: the preconditioned residual z)
     b: wp.array  # right-hand side (level 0: the CG residual r)
     tmp: wp.array  # residual b - A x, restricted to the next level
+    shifts: wp.vec3i  # flat-index decode of this level's shape (``grid_shifts``)
 
     @property
     def count(self) -> int:
@@ -222,7 +233,7 @@ class PressureSolver:
             tmp = wp.zeros(m, dtype=float, device=dev) if lvl < len(shapes) - 1 else None
             mask = wp.zeros(m, dtype=float, device=dev)
             diag = wp.zeros(m, dtype=wp.uint8, device=dev)
-            self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, diag, x, rhs, tmp))
+            self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, diag, x, rhs, tmp, grid_shifts(s)))
 
     # ------------------------------------------------------------------------------------------
     # public API
@@ -290,7 +301,8 @@ class PressureSolver:
         wp.launch_tiled(
             K.residual_norm,
             dim=[self._blocks],
-            inputs=[x, self._xlo, self._b, self.levels[0].diag, self._r, nx, ny, nz, self._inv_h2_64,
+            inputs=[x, self._xlo, self._b, self.levels[0].diag, self._r, nx, ny, nz, self.levels[0].shifts,
+                    self._inv_h2_64,
                     self._scalars, K.S_RNORM, store, self._n, self._blocks],
             block_dim=BLOCK_DIM,
             device=self.device,
@@ -363,7 +375,8 @@ class PressureSolver:
         wp.launch_tiled(
             K.matvec_dot,
             dim=[self._blocks],
-            inputs=[self._d, self.levels[0].diag, nx, ny, nz, inv_h2, self._scalars, self._n, self._blocks],
+            inputs=[self._d, self.levels[0].diag, nx, ny, nz, self.levels[0].shifts, inv_h2, self._scalars, self._n,
+                    self._blocks],
             block_dim=BLOCK_DIM,
             device=dev,
         )
@@ -415,7 +428,7 @@ class PressureSolver:
         wp.launch(
             K.smooth_colour,
             dim=nx * ny * lev.half_nz,
-            inputs=[lev.x, lev.b, lev.diag, nx, ny, nz, lev.half_nz, lev.h * lev.h, colour],
+            inputs=[lev.x, lev.b, lev.diag, nx, ny, nz, lev.half_nz, lev.shifts, lev.h * lev.h, colour],
             device=self.device,
         )
 
@@ -424,7 +437,7 @@ class PressureSolver:
         wp.launch(
             K.smooth_first,
             dim=lev.count,
-            inputs=[lev.x, lev.b, lev.diag, *lev.shape, lev.h * lev.h],
+            inputs=[lev.x, lev.b, lev.diag, *lev.shape, lev.shifts, lev.h * lev.h],
             device=self.device,
         )
 
@@ -445,14 +458,14 @@ class PressureSolver:
             wp.launch(
                 K.residual,
                 dim=lev.count,
-                inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, 1.0 / (lev.h * lev.h)],
+                inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, lev.shifts, 1.0 / (lev.h * lev.h)],
                 device=dev,
             )
             coarse = levels[lvl + 1]
             wp.launch(
                 K.restrict_residual,
                 dim=coarse.count,
-                inputs=[lev.tmp, coarse.diag, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2],
+                inputs=[lev.tmp, coarse.diag, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2], coarse.shifts,
                         self._fold_lo, self._fold_hi],
                 device=dev,
             )
@@ -472,8 +485,8 @@ class PressureSolver:
             wp.launch(
                 K.prolong_add,
                 dim=lev.count,
-                inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], cx, cy, cz, self._fold_lo,
-                        self._fold_hi],
+                inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], lev.shifts, cx, cy, cz,
+                        self._fold_lo, self._fold_hi],
                 device=dev,
             )
             for _ in range(self.smoothing_sweeps):

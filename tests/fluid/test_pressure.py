@@ -207,6 +207,28 @@ def test_non_cubic_odd_levels(device):
         assert true <= 1.001e-5
 
 
+def test_shift_decode_equals_division(device):
+    """On power-of-two grids the stencil kernels decode flat indices with shifts and masks; the
+    same solve with the division decode forced gives bit-identical pressure and iterations."""
+    from fluid.pressure import grid_shifts
+
+    shape = (12, 16, 32)
+    assert tuple(grid_shifts(shape)) == (5, 4, 4)
+    assert tuple(grid_shifts((16, 12, 32))) == (-1, -1, -1)
+    rng = np.random.default_rng(9)
+    solid = obstacle(shape)
+    rhs = rng.standard_normal(shape).astype(np.float32)
+    fast, p_fast = run_solve(shape, 0.05, MIXED, solid, rhs, device)
+    assert all(lev.shifts[0] >= 0 for lev in fast.levels)
+    slow = PressureSolver(shape, 0.05, MIXED, device=device)
+    for lev in slow.levels:
+        lev.shifts = wp.vec3i(-1, -1, -1)
+    p_slow = wp.zeros(shape, dtype=float, device=device)
+    slow.solve(wp.array(rhs, dtype=float, device=device), wp.array(solid, dtype=float, device=device), p_slow)
+    assert slow.stats()["iterations"] == fast.stats()["iterations"]
+    assert np.array_equal(p_slow.numpy(), p_fast)
+
+
 def test_warm_start_from_solution(device):
     """Starting from the solution takes 0-1 iterations and keeps it; a nearby guess beats a cold
     start."""
