@@ -130,9 +130,11 @@ def solid_geometry(
     occupancy (from phi at the inverse-mapped positions of 8 sub-cell points) and boundary velocity
     (at its inverse-mapped centre)."""
     c = wp.tid()
-    i = c % nx
-    j = (c // nx) % ny
-    k = c // (nx * ny)
+    # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
+    # neighbouring addresses (coalesced on CUDA)
+    k = c % nz
+    j = (c // nz) % ny
+    i = c // (nz * ny)
     x = f_origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f_dx
     lo = aabb[0]
     hi = aabb[1]
@@ -183,9 +185,11 @@ def inject_fuel(
     """Step 2: the mass each local cell lost, times its material's fuel yield, splatted into the fluid's fuel
     [kg/m^3] at its forward-mapped world position (trilinear weights summing to 1: mass exact)."""
     c = wp.tid()
-    i = c % sx
-    j = (c // sx) % sy
-    k = c // (sx * sy)
+    # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
+    # neighbouring addresses (coalesced on CUDA)
+    k = c % sz
+    j = (c // sz) % sy
+    i = c // (sz * sy)
     m = mass_lost[i, j, k]
     if m <= 0.0:
         return
@@ -247,9 +251,11 @@ def sample_gas_temperature(
     """Step 4: the gas temperature [K] next to each near-surface local cell, sampled in the world
     at the forward-mapped position of the cell's surface point pushed ``offset`` [m] outward."""
     c = wp.tid()
-    i = c % sx
-    j = (c // sx) % sy
-    k = c // (sx * sy)
+    # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
+    # neighbouring addresses (coalesced on CUDA)
+    k = c % sz
+    j = (c // sz) % sy
+    i = c // (sz * sy)
     d = phi[i, j, k]
     if wp.abs(d) > near:
         return

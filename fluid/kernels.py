@@ -162,6 +162,9 @@ def stencil4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.ar
     wsum = float(0.0)
     lo = wp.vec4(1.0e30)
     hi = wp.vec4(-1.0e30)
+    # branch-free over the corners: every load goes to a valid (clamped) cell and is issued
+    # whatever the corner turns out to be, so the loads of all eight overlap; the corner's
+    # kind (ambient ghost, solid, fluid) only selects afterwards what it contributes
     for corner in range(8):
         di = corner & 1
         dj = (corner >> 1) & 1
@@ -170,21 +173,21 @@ def stencil4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.ar
         wy = wp.where(dj == 1, fy, 1.0 - fy)
         wz = wp.where(dk == 1, fz, 1.0 - fz)
         wgt = wx * wy * wz
-        if wgt > 0.0:
-            ci = ghost_index(i0 + di, nx, open_lo[0], open_hi[0])
-            cj = ghost_index(j0 + dj, ny, open_lo[1], open_hi[1])
-            ck = ghost_index(k0 + dk, nz, open_lo[2], open_hi[2])
-            if ci < 0 or cj < 0 or ck < 0:
-                acc += wgt * ambient
-                wsum += wgt
-                lo = wp.min(lo, ambient)
-                hi = wp.max(hi, ambient)
-            elif solid[ci, cj, ck] <= 0.5:
-                val = wp.vec4(a0[ci, cj, ck], a1[ci, cj, ck], a2[ci, cj, ck], a3[ci, cj, ck])
-                acc += wgt * val
-                wsum += wgt
-                lo = wp.min(lo, val)
-                hi = wp.max(hi, val)
+        ci = ghost_index(i0 + di, nx, open_lo[0], open_hi[0])
+        cj = ghost_index(j0 + dj, ny, open_lo[1], open_hi[1])
+        ck = ghost_index(k0 + dk, nz, open_lo[2], open_hi[2])
+        ghost = ci < 0 or cj < 0 or ck < 0
+        li = wp.max(ci, 0)
+        lj = wp.max(cj, 0)
+        lk = wp.max(ck, 0)
+        fluid = solid[li, lj, lk] <= 0.5
+        val = wp.vec4(a0[li, lj, lk], a1[li, lj, lk], a2[li, lj, lk], a3[li, lj, lk])
+        sample = wp.where(ghost, ambient, val)
+        if wgt > 0.0 and (ghost or fluid):
+            acc += wgt * sample
+            wsum += wgt
+            lo = wp.min(lo, sample)
+            hi = wp.max(hi, sample)
     if wsum > 1.0e-6:
         return acc / wsum, lo, hi
     return fallback, fallback, fallback
@@ -212,21 +215,34 @@ def trace_kernel(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.a
 
 
 @wp.kernel
-def advect_cells_sl(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
-                    a3: wp.array3d(dtype=float), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
-                    o2: wp.array3d(dtype=float), o3: wp.array3d(dtype=float),
-                    dep: wp.array3d(dtype=wp.vec3), solid: wp.array3d(dtype=float),
-                    open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4):
-    """Semi-Lagrangian step of four cell-centred scalars a* -> o*; solid cells keep their value."""
+def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                        a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
+                        a3: wp.array3d(dtype=float), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
+                        o2: wp.array3d(dtype=float), o3: wp.array3d(dtype=float),
+                        dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
+                        solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
+                        dtdx: float, store: int):
+    """The RK2 trace of each cell centre (as ``trace_kernel``) and the semi-Lagrangian step of
+    four cell-centred scalars a* -> o* in one launch. ``store`` = 1 also writes
+    the departure point ``dep`` and the forward point ``fwd`` (for ``advect_cells_mc2``, the
+    second MacCormack pass); 0 writes neither. Solid cells keep their value."""
     tid = wp.tid()
     c = decode(tid, a0.shape[1], a0.shape[2])
     i = c[0]
     j = c[1]
     k = c[2]
+    p = wp.vec3(float(i), float(j), float(k)) + wp.vec3(0.5, 0.5, 0.5)
+    v0 = sample_velocity(u, v, w, p)
+    v1 = sample_velocity(u, v, w, p - (0.5 * dtdx) * v0)
+    back = p - dtdx * v1
+    if store == 1:
+        v2 = sample_velocity(u, v, w, p + (0.5 * dtdx) * v0)
+        dep[i, j, k] = back
+        fwd[i, j, k] = p + dtdx * v2
     own = wp.vec4(a0[i, j, k], a1[i, j, k], a2[i, j, k], a3[i, j, k])
     val = own
     if solid[i, j, k] <= 0.5:
-        val, lo, hi = stencil4(a0, a1, a2, a3, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
+        val, lo, hi = stencil4(a0, a1, a2, a3, solid, back, open_lo, open_hi, ambient, own)
     o0[i, j, k] = val[0]
     o1[i, j, k] = val[1]
     o2[i, j, k] = val[2]
@@ -234,16 +250,18 @@ def advect_cells_sl(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2
 
 
 @wp.kernel
-def advect_cells_mc(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
-                    a3: wp.array3d(dtype=float), h0: wp.array3d(dtype=float), h1: wp.array3d(dtype=float),
-                    h2: wp.array3d(dtype=float), h3: wp.array3d(dtype=float), b0: wp.array3d(dtype=float),
-                    b1: wp.array3d(dtype=float), b2: wp.array3d(dtype=float), b3: wp.array3d(dtype=float),
-                    o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float), o2: wp.array3d(dtype=float),
-                    o3: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3), solid: wp.array3d(dtype=float),
-                    open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4, use_mc: wp.vec4):
-    """MacCormack correction (Selle et al. 2008) with the clamping limiter for the fields with
-    use_mc = 1: o = clamp(h + (a - b)/2, range of the forward stencil of a at the departure
-    point), with h the forward and b the reverse semi-Lagrangian step; o = h for the others."""
+def advect_cells_mc2(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
+                     a3: wp.array3d(dtype=float), h0: wp.array3d(dtype=float), h1: wp.array3d(dtype=float),
+                     h2: wp.array3d(dtype=float), h3: wp.array3d(dtype=float),
+                     o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float), o2: wp.array3d(dtype=float),
+                     o3: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
+                     solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
+                     use_mc: wp.vec4):
+    """The second MacCormack pass (Selle et al. 2008), the reverse step and the clamped
+    correction in one launch: b = the semi-Lagrangian step of the forward result h* from the
+    forward point, o = clamp(h + (a - b)/2, range of the stencil of a at the departure point) for
+    the fields with use_mc = 1, o = h for the others. The reverse step needs no array of its
+    own: b is interpolated where the correction needs it."""
     tid = wp.tid()
     c = decode(tid, a0.shape[1], a0.shape[2])
     i = c[0]
@@ -252,9 +270,9 @@ def advect_cells_mc(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2
     own = wp.vec4(a0[i, j, k], a1[i, j, k], a2[i, j, k], a3[i, j, k])
     res = own
     if solid[i, j, k] <= 0.5:
-        val, lo, hi = stencil4(a0, a1, a2, a3, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
         hat = wp.vec4(h0[i, j, k], h1[i, j, k], h2[i, j, k], h3[i, j, k])
-        bar = wp.vec4(b0[i, j, k], b1[i, j, k], b2[i, j, k], b3[i, j, k])
+        bar, blo, bhi = stencil4(h0, h1, h2, h3, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)
+        val, lo, hi = stencil4(a0, a1, a2, a3, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
         corr = wp.min(wp.max(hat + 0.5 * (own - bar), lo), hi)
         res = hat + wp.cw_mul(use_mc, corr - hat)
     o0[i, j, k] = res[0]
@@ -576,17 +594,21 @@ def omega_norm_diff(omega: wp.array3d(dtype=wp.vec3), c: wp.vec3i, axis: int) ->
 @wp.kernel
 def cell_force(temperature: wp.array3d(dtype=float), smoke: wp.array3d(dtype=float),
                omega: wp.array3d(dtype=wp.vec3), solid: wp.array3d(dtype=float),
-               force: wp.array3d(dtype=wp.vec3), gravity: wp.vec3, t_amb: float,
-               thermal: float, smoke_over_rho: float, eps_dx: float, confine: int):
-    """Cell-centred acceleration [m/s^2]: ideal-gas buoyancy -g * thermal * (T - T_amb)/T_amb,
+               fx: wp.array3d(dtype=float), fy: wp.array3d(dtype=float), fz: wp.array3d(dtype=float),
+               gravity: wp.vec3, t_amb: float, thermal: float, smoke_over_rho: float, eps_dx: float,
+               confine: int):
+    """Cell-centred acceleration [m/s^2] (fx, fy, fz: one array per component, so that each face
+    kernel reads one coalesced array): ideal-gas buoyancy -g * thermal * (T - T_amb)/T_amb,
     smoke weight g * smoke * smoke_over_rho, and vorticity confinement eps*dx*(N x omega)."""
     tid = wp.tid()
-    c = decode(tid, force.shape[1], force.shape[2])
+    c = decode(tid, fx.shape[1], fx.shape[2])
     i = c[0]
     j = c[1]
     k = c[2]
     if solid[i, j, k] > 0.5:
-        force[i, j, k] = wp.vec3(0.0)
+        fx[i, j, k] = 0.0
+        fy[i, j, k] = 0.0
+        fz[i, j, k] = 0.0
         return
     f = gravity * (smoke[i, j, k] * smoke_over_rho - thermal * (temperature[i, j, k] - t_amb) / t_amb)
     if confine == 1:
@@ -594,13 +616,20 @@ def cell_force(temperature: wp.array3d(dtype=float), smoke: wp.array3d(dtype=flo
         gl = wp.length(g)
         if gl > 1.0e-12:
             f = f + eps_dx * wp.cross(g / gl, omega[i, j, k])
-    force[i, j, k] = f
+    fx[i, j, k] = f[0]
+    fy[i, j, k] = f[1]
+    fz[i, j, k] = f[2]
 
 
 @wp.kernel
 def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float),
-                     force: wp.array3d(dtype=wp.vec3), comp: int, damping: float, dt: float):
-    """f_out = damping * f_in + dt * (force averaged onto the face), one velocity component."""
+                     force: wp.array3d(dtype=float), comp: int, damping: float, dt: float,
+                     solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
+                     wall_lo: int, wall_hi: int):
+    """f_out = damping * f_in + dt * (force averaged onto the face), one velocity component
+    (``force``: that component of the cell-centred acceleration), then the face's boundary
+    condition (``face_boundary``: walls and solid faces), so that the projection needs no pass
+    of its own to impose it."""
     tid = wp.tid()
     c = decode(tid, f_in.shape[1], f_in.shape[2])
     n = force.shape[comp]
@@ -610,34 +639,31 @@ def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=floa
     cnt = float(0.0)
     if a > 0:
         q = c - d
-        acc += force[q[0], q[1], q[2]][comp]
+        acc += force[q[0], q[1], q[2]]
         cnt += 1.0
     if a < n:
-        acc += force[c[0], c[1], c[2]][comp]
+        acc += force[c[0], c[1], c[2]]
         cnt += 1.0
-    f_out[c[0], c[1], c[2]] = damping * f_in[c[0], c[1], c[2]] + dt * acc / cnt
+    f_out[c[0], c[1], c[2]] = face_boundary(damping * f_in[c[0], c[1], c[2]] + dt * acc / cnt, solid,
+                                            solid_velocity, c, comp, wall_lo, wall_hi)
 
 
 # ------------------------------------------------------------------------------------------------
 # projection
 
-@wp.kernel
-def enforce_boundary_faces(f: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
-                           solid_velocity: wp.array3d(dtype=wp.vec3), comp: int,
-                           wall_lo: int, wall_hi: int):
-    """Faces on a wall get 0; faces touching a solid cell get the solid's normal velocity (the
-    mean over the solid cells beside the face). Other faces are left alone."""
-    tid = wp.tid()
-    c = decode(tid, f.shape[1], f.shape[2])
+@wp.func
+def face_boundary(value: float, solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
+                  c: wp.vec3i, comp: int, wall_lo: int, wall_hi: int) -> float:
+    """The velocity [m/s] of face c of component ``comp`` after its boundary condition: 0 on a
+    wall; on a face touching a solid cell the solid's normal velocity (the mean over the solid
+    cells beside the face); ``value`` elsewhere."""
     n = solid.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
     if a == 0 and wall_lo == 1:
-        f[c[0], c[1], c[2]] = 0.0
-        return
+        return 0.0
     if a == n and wall_hi == 1:
-        f[c[0], c[1], c[2]] = 0.0
-        return
+        return 0.0
     acc = float(0.0)
     cnt = int(0)
     if a > 0:
@@ -650,7 +676,22 @@ def enforce_boundary_faces(f: wp.array3d(dtype=float), solid: wp.array3d(dtype=f
             acc += solid_velocity[c[0], c[1], c[2]][comp]
             cnt += 1
     if cnt > 0:
-        f[c[0], c[1], c[2]] = acc / float(cnt)
+        return acc / float(cnt)
+    return value
+
+
+@wp.kernel
+def enforce_boundary_faces(f: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
+                           solid_velocity: wp.array3d(dtype=wp.vec3), comp: int,
+                           wall_lo: int, wall_hi: int):
+    """Faces on a wall get 0; faces touching a solid cell get the solid's normal velocity (the
+    mean over the solid cells beside the face). Other faces are left alone (``face_boundary``)."""
+    tid = wp.tid()
+    c = decode(tid, f.shape[1], f.shape[2])
+    old = f[c[0], c[1], c[2]]
+    new = face_boundary(old, solid, solid_velocity, c, comp, wall_lo, wall_hi)
+    if new != old:
+        f[c[0], c[1], c[2]] = new
 
 
 @wp.func

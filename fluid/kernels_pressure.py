@@ -423,6 +423,7 @@ def residual_norm(
     A reduction (fluid/reduce.py)."""
     blk, lane = wp.tid()
     gs = grid_stride(blk, lane, blocks)
+    inv_h2_32 = wp.float32(inv_h2)
     acc = wp.float64(0.0)
     acc_c = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
@@ -433,7 +434,9 @@ def residual_norm(
             ijk = _decode_fast(c, ny, nz, sh)
             d64 = wp.float64(dc)
             v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - _nsum64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-            w = v - inv_h2 * (d64 * wp.float64(xlo[c]) - _nsum64(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
+            # A x_lo in float32: x_lo is the rounding error of x, so float32's relative error on
+            # it is far below the residual (and its neighbours need no float64 loads)
+            w = v - wp.float64(inv_h2_32 * (dc * xlo[c] - _nsum(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)))
         if store == 1:
             r[c] = wp.float32(w)
         elif store == 2:

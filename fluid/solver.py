@@ -66,14 +66,13 @@ class _Advector:
         self.open_lo = wp.vec3i(*lo)
         self.open_hi = wp.vec3i(*hi)
         z3 = lambda s: wp.zeros(s, dtype=float, device=device)  # noqa: E731
-        self.dep_cell = wp.zeros(grid.shape, dtype=wp.vec3, device=device)
-        """Departure points of the cell centres [cell-index coordinates], shape (nx, ny, nz)."""
+        self.dep_cell = wp.zeros(grid.shape if cell_mc else (1, 1, 1), dtype=wp.vec3, device=device)
+        """Departure points of the cell centres [cell-index coordinates], shape (nx, ny, nz)
+        (MacCormack; the semi-Lagrangian step traces inside its kernel)."""
         self.dep_cell_fwd = wp.zeros(grid.shape, dtype=wp.vec3, device=device) if cell_mc else None
         """Forward-traced points of the cell centres (MacCormack's reverse step)."""
         self.cell_hat = [z3(grid.shape) for _ in range(4)] if cell_mc else None
         """Forward semi-Lagrangian results of the four fields (MacCormack)."""
-        self.cell_bar = [z3(grid.shape) for _ in range(4)] if cell_mc else None
-        """Reverse-step results of the four fields (MacCormack)."""
         fs = _face_shapes(grid.shape)
         # the semi-Lagrangian velocity traces each face inside its advection kernel
         self.dep_face = [wp.zeros(s, dtype=wp.vec3, device=device) for s in fs] if face_mc else None
@@ -81,25 +80,24 @@ class _Advector:
         self.face_hat = [z3(s) for s in fs] if face_mc else None
         self.face_bar = [z3(s) for s in fs] if face_mc else None
 
-    def trace_cells(self, u, v, w, dtdx, forward_too):
-        fwd = self.dep_cell_fwd if forward_too else self.dep_cell
-        _launch(K.trace_kernel, self.dep_cell, [u, v, w, self.dep_cell, fwd, _CELL_OFFSET, dtdx, int(forward_too)],
-                self.device)
-
-    def cells(self, ins, outs, schemes, solid, ambients):
-        """Advect four cell-centred fields ins -> outs (after ``trace_cells``); ``schemes`` and
-        ``ambients`` (inflow value through open faces) per field."""
+    def cells(self, u, v, w, dtdx, ins, outs, schemes, solid, ambients):
+        """Advect four cell-centred fields ins -> outs with the MAC velocity (u, v, w) at the start
+        of the step; ``schemes`` and ``ambients`` (inflow value through open faces) per field.
+        Semi-Lagrangian only: one launch (trace and step). With a MacCormack field: two, the
+        forward step (storing the departure and forward points) and the reverse step with the
+        clamped correction."""
         lo, hi, d = self.open_lo, self.open_hi, self.device
         amb = wp.vec4(*[float(a) for a in ambients])
         mc = [1.0 if sc == "maccormack" else 0.0 for sc in schemes]
         if not any(mc):
-            _launch(K.advect_cells_sl, ins[0], [*ins, *outs, self.dep_cell, solid, lo, hi, amb], d)
+            _launch(K.advect_cells_traced, ins[0], [u, v, w, *ins, *outs, self.dep_cell, self.dep_cell, solid, lo, hi,
+                                                    amb, dtdx, 0], d)
             return
-        hat, bar = self.cell_hat, self.cell_bar
-        _launch(K.advect_cells_sl, ins[0], [*ins, *hat, self.dep_cell, solid, lo, hi, amb], d)
-        _launch(K.advect_cells_sl, ins[0], [*hat, *bar, self.dep_cell_fwd, solid, lo, hi, amb], d)
-        _launch(K.advect_cells_mc, ins[0], [*ins, *hat, *bar, *outs, self.dep_cell, solid, lo, hi, amb,
-                                            wp.vec4(*mc)], d)
+        hat = self.cell_hat
+        _launch(K.advect_cells_traced, ins[0], [u, v, w, *ins, *hat, self.dep_cell, self.dep_cell_fwd, solid, lo, hi,
+                                                amb, dtdx, 1], d)
+        _launch(K.advect_cells_mc2, ins[0], [*ins, *hat, *outs, self.dep_cell, self.dep_cell_fwd, solid, lo, hi, amb,
+                                             wp.vec4(*mc)], d)
 
     def velocity(self, u, v, w, outs, dtdx, scheme):
         """Self-advection of the MAC velocity (u, v, w) -> outs."""
@@ -149,12 +147,15 @@ class _Projector:
             _launch(K.enforce_boundary_faces, vel[c],
                     [vel[c], solid, solid_velocity, c, self.walls_lo[c], self.walls_hi[c]], self.device)
 
-    def project(self, vel, source, solid, solid_velocity, pressure, dt, rho):
+    def project(self, vel, source, solid, solid_velocity, pressure, dt, rho, enforced=False):
+        """``enforced``: the faces already hold their boundary values (``apply_face_force`` of
+        the step imposes them), else they are imposed first."""
         g, d = self.grid, self.device
         u, v, w = vel
         inv_dx = 1.0 / g.dx
         scale = -rho / dt
-        self.enforce(vel, solid, solid_velocity)
+        if not enforced:
+            self.enforce(vel, solid, solid_velocity)
         self.acc.zero_()
         _reduce(K.divergence_rhs, self.rhs, [u, v, w, source, solid, self.rhs, inv_dx, scale, self.closed, self.acc], d)
         if self.closed:
@@ -231,7 +232,7 @@ class FluidSolver:
         # scratch: advected fields, forces
         self._u_adv, self._v_adv, self._w_adv = z(fs[0]), z(fs[1]), z(fs[2])
         self._t_adv, self._f_adv, self._d_adv, self._l_adv = z(shape), z(shape), z(shape), z(shape)
-        self._force = wp.zeros(shape, dtype=wp.vec3, device=d)
+        self._force = [z(shape) for _ in range(3)]  # per component, [m/s^2]
         self._confine = params.vorticity_confinement > 0.0
         self._omega = wp.zeros(shape, dtype=wp.vec3, device=d)
         self._fuel_acc = wp.zeros(3, dtype=wp.float64, device=d)
@@ -272,9 +273,7 @@ class FluidSolver:
 
         # 2. advection with the velocity at the start of the step
         sch = self._schemes
-        cell_mc = adv.dep_cell_fwd is not None
-        adv.trace_cells(self.u, self.v, self.w, dtdx, cell_mc)
-        adv.cells((self.temperature, self.fuel, self.density, self.flame),
+        adv.cells(self.u, self.v, self.w, dtdx, (self.temperature, self.fuel, self.density, self.flame),
                   (self._t_adv, self._f_adv, self._d_adv, self._l_adv),
                   (sch["temperature"], sch["fuel"], sch["density"], sch["flame"]),
                   self.solid, (self.ambient_temperature, 0.0, 0.0, 0.0))
@@ -297,19 +296,21 @@ class FluidSolver:
         # 4. forces: buoyancy, smoke weight, vorticity confinement -> canonical velocity
         if self._confine:
             _launch(K.vorticity, self._omega, [self._u_adv, self._v_adv, self._w_adv, self._omega, 1.0 / g.dx], d)
-        _launch(K.cell_force, self._force,
-                [self.temperature, self.density, self._omega, self.solid, self._force, wp.vec3(*self.gravity),
+        _launch(K.cell_force, self.temperature,
+                [self.temperature, self.density, self._omega, self.solid, *self._force, wp.vec3(*self.gravity),
                  self.ambient_temperature, p.buoyancy_thermal, p.buoyancy_smoke / p.air_density,
                  p.vorticity_confinement * g.dx, int(self._confine)], d)
         damping = float(np.exp(-p.velocity_dissipation * dt))
+        proj = self._projector
         for c, (fin, fout) in enumerate(((self._u_adv, self.u), (self._v_adv, self.v), (self._w_adv, self.w))):
-            _launch(K.apply_face_force, fin, [fin, fout, self._force, c, damping, dt], d)
+            _launch(K.apply_face_force, fin, [fin, fout, self._force[c], c, damping, dt, self.solid,
+                                              self.solid_velocity, proj.walls_lo[c], proj.walls_hi[c]], d)
 
         # 5. projection: div u = S
         if timer:
             timer("projection")
-        self._projector.project((self.u, self.v, self.w), self.source, self.solid, self.solid_velocity,
-                                self.pressure, dt, p.air_density)
+        proj.project((self.u, self.v, self.w), self.source, self.solid, self.solid_velocity, self.pressure, dt,
+                     p.air_density, enforced=True)
 
         # 6. gas temperature extended into the solid cells beside the gas
         if timer:
@@ -376,8 +377,7 @@ def advect_scalar(field, u, v, w, dt: float, grid: FluidGrid, scheme: str = "sem
     solid = _zeros_like_grid(grid, device) if solid is None else solid
     adv = _Advector(grid, device, scheme == "maccormack", False)
     outs = [_zeros_like_grid(grid, device) for _ in range(4)]
-    adv.trace_cells(u, v, w, float(dt) / grid.dx, scheme == "maccormack")
-    adv.cells((field, field, field, field), outs, (scheme,) * 4, solid, (ambient,) * 4)
+    adv.cells(u, v, w, float(dt) / grid.dx, (field, field, field, field), outs, (scheme,) * 4, solid, (ambient,) * 4)
     return outs[0]
 
 

@@ -12,8 +12,8 @@
 #   bench_cuda_plume64.json/.txt   smoke-only plume at 64^3
 #   bench_peer.json/.txt      when taichi is importable: Taichi's MGPCG (its own process) and ours on the
 #                             same Poisson problem; peer_import.txt (and peer_install.txt) say why not
-#   ncu.txt                   only with `profile`: Nsight Compute on the bandwidth-bound kernels of a
-#                             256^3 substep
+#   ncu.txt                   only with `profile`: Nsight Compute on the heaviest kernels of a direct
+#                             256^3 coupled substep
 # Usage: scripts/gpu_bench.sh [all|check|bench|peer|profile]   (default all = check, bench, peer, tables;
 # split them over calls if one call's 10 minutes run short: the kernel cache lives in $WARP_CACHE_PATH)
 # Nothing here imports pyvista, OpenVDB, dask, matplotlib, rich or pydantic (tests/sim/test_bench.py
@@ -36,13 +36,16 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader 2>
     | tee -a "$OUT/gpu.txt" || { echo "warp is not importable: see ../shared/gpu/README.md"; exit 2; }
 
 if [ "$STEP" = "profile" ]; then
-    # one warm substep of the smoke-only plume at 256^3, graph nodes profiled one by one
-    ncu --target-processes all --graph-profiling node \
-        --kernel-name "regex:advect_cells_sl|smooth_colour|matvec_dot|trace_kernel|residual_norm" \
-        --launch-skip 40 --launch-count 10 --section SpeedOfLight --section MemoryWorkloadAnalysis \
-        "$PY" -m sim.cli bench --device cuda --res 256 --scenes plume --repeats 1 --warmup 2 --no-poisson \
-        > "$OUT/ncu.txt" 2>&1
-    tail -n 60 "$OUT/ncu.txt"
+    # Nsight Compute on the first launches of the heaviest kernels of a direct (uncaptured)
+    # coupled 256^3 substep: speed of light, memory workload, occupancy, launch statistics
+    NCU_KERNELS="${NCU_KERNELS:-advect_cells_traced|advect_cells_mc2|advect_face_traced|apply_face_force|smooth_first|smooth_colour|residual|restrict_residual|prolong_add|pressure_correct_face|solid_geometry}"
+    ncu --target-processes all --kernel-name "regex:$NCU_KERNELS" --launch-count "${NCU_COUNT:-24}" \
+        --section SpeedOfLight --section MemoryWorkloadAnalysis --section Occupancy --section LaunchStats \
+        "$PY" -m sim.cli bench --device cuda --res "${NCU_RES:-256}" --scenes match --repeats 1 --warmup 0 \
+        --capture off --no-poisson > "$OUT/ncu.txt" 2>&1
+    echo "ncu: exit $?"
+    grep -E "^  [a-z_]+.*\(|Duration|DRAM Throughput|Memory Throughput|Compute \(SM\) Throughput|Achieved Occupancy|Registers Per Thread" \
+        "$OUT/ncu.txt" | head -n 150
     exit 0
 fi
 

@@ -43,9 +43,15 @@ SCENES = ("match", "plume")
 
 #: Bytes each kernel must move per grid cell (float32), the model behind the GB/s figures.
 BYTES_PER_CELL = {
-    # advect_cells_sl: four scalar fields read at the departure point (their neighbours hit the
-    # cache) and four written (32 B), the departure point vec3 (12 B), the solid occupancy (4 B)
+    # the advection of the four cell scalars as the scene runs it. Semi-Lagrangian (one launch,
+    # advect_cells_traced): the three velocity components read for the trace (12 B; their
+    # neighbours hit the cache), four scalars read at the departure point and four written (32 B),
+    # the solid occupancy (4 B)
     "advection": 48,
+    # MacCormack (two launches): the forward pass as above plus the departure and forward points
+    # written (24 B); the reverse-and-correct pass (advect_cells_mc2) reads the four scalars, the
+    # four forward results, both points and the occupancy and writes four results (76 B)
+    "advection_maccormack": 148,
     # one red-black Gauss-Seidel sweep (both colours) of the finest level: per colour x read and
     # written, b and mask read, as whole cache lines since the colours interleave along k (16 B)
     "smoother_sweep": 32,
@@ -286,21 +292,21 @@ def profile_table(prof, title) -> str:
 # ------------------------------------------------------------------------------------------------
 # one scene at one resolution
 
-def _kernel_figures(wp, sim, copy, count, repeats) -> dict:
-    """GB/s of the advection kernel and of one finest-level smoother sweep on the scene's arrays
-    (their scratch outputs only: the next substep recomputes them)."""
-    from fluid import kernels as FK
-
+def _kernel_figures(wp, sim, copy, count, repeats, dt) -> dict:
+    """GB/s of the cell-scalar advection (its one or two kernels as the scene runs them) and of
+    one finest-level smoother sweep on the scene's arrays (their scratch outputs only: the next
+    substep recomputes them)."""
     f = sim.fluid
     dev = sim.device
     adv = f._advector
     cells = f.temperature.size
-    amb = wp.vec4(f.ambient_temperature, 0.0, 0.0, 0.0)
-    inputs = [f.temperature, f.fuel, f.density, f.flame, f._t_adv, f._f_adv, f._d_adv, f._l_adv,
-              adv.dep_cell, f.solid, adv.open_lo, adv.open_hi, amb]
+    names = ("temperature", "fuel", "density", "flame")
+    schemes = tuple(f._schemes[k] for k in names)
+    kind = "advection_maccormack" if "maccormack" in schemes else "advection"
 
     def advect():
-        wp.launch(FK.advect_cells_sl, cells, inputs, device=dev)
+        adv.cells(f.u, f.v, f.w, dt / f.grid.dx, (f.temperature, f.fuel, f.density, f.flame),
+                  (f._t_adv, f._f_adv, f._d_adv, f._l_adv), schemes, f.solid, (f.ambient_temperature, 0.0, 0.0, 0.0))
 
     ps = f.pressure_solver
     lev = ps.levels[0]
@@ -310,11 +316,12 @@ def _kernel_figures(wp, sim, copy, count, repeats) -> dict:
         ps._smooth(lev, 1)
 
     out = {}
-    for name, fn in (("advection", advect), ("smoother_sweep", sweep)):
+    for name, model, fn in (("advection", kind, advect), ("smoother_sweep", "smoother_sweep", sweep)):
         fn()
         ms = _time_ms(wp, dev, fn, count, repeats)
-        gbps = BYTES_PER_CELL[name] * cells / (ms * 1e6)
-        out[name] = {"ms": ms, "bytes_per_cell": BYTES_PER_CELL[name], "GBps": gbps,
+        gbps = BYTES_PER_CELL[model] * cells / (ms * 1e6)
+        out[name] = {"ms": ms, "model": model, "schemes": schemes if name == "advection" else None,
+                     "bytes_per_cell": BYTES_PER_CELL[model], "GBps": gbps,
                      "share_of_wp_copy": gbps / copy["wp_copy_GBps"],
                      "share_of_flat_copy": gbps / copy["flat_kernel_GBps"]}
     return out
@@ -359,7 +366,7 @@ def bench_scene(wp, name, res, device, capture, repeats, warmup, per_repeat, cop
         "ffd_exchange_share": stages["ffd_exchange"] / direct_ms if direct_ms > 0 else 0.0,
         "pressure_iterations": statistics.median(iters), "pressure_iterations_max": max(iters),
         "pressure_residual": max(resid), "pressure_tolerance": scene.fluid.pressure_tolerance,
-        "kernels": _kernel_figures(wp, sim, copy, per_repeat, repeats),
+        "kernels": _kernel_figures(wp, sim, copy, per_repeat, repeats, dt),
         "kernel_profile": kernel_profile(wp, sim.device, lambda: sim.substep(dt, timer=_no_clock), min(repeats, 5)),
     }
     stats = sim.stats()

@@ -1,9 +1,11 @@
 """The time loop of ``firesim run``: frames, files, the run manifest, checkpoints and resume.
 
 Per frame, in this order: simulate, check every field for NaN/Inf, write the VDB and meshes under
-temporary names and rename them, write the checkpoint, and only then list the frame in
-``run.json``. A crash or Ctrl-C therefore never leaves a listed frame half written, and
-``--resume`` continues from the last checkpoint as if the run had never stopped.
+temporary names and rename them, list the frame in ``run.json``, and only then write the
+checkpoint. A crash or Ctrl-C therefore never leaves a listed frame half written, and
+``--resume`` continues from the last checkpoint as if the run had never stopped: frames listed
+after it are dropped and simulated again. (The other order loses a frame: a process killed
+between a checkpoint and the listing of its frame would resume after a frame it never listed.)
 """
 from __future__ import annotations
 
@@ -151,13 +153,13 @@ class Runner:
                                    f"(t = {record['time']:.4f} s); frames 1..{record['index'] - 1} are intact. "
                                    f"Try a smaller time.cfl or more time.max_substeps.")
                 record["files"] = self._write_files(record["index"])
+                self.manifest["frames"].append(_jsonable(record))
+                self.manifest["status"] = "complete" if self.sim.frame >= self.frames else "running"
+                write_json(self.manifest_path, self.manifest)
                 if record["index"] % self.scene.output.checkpoint_every == 0 or record["index"] == self.frames:
                     checkpoint.save(self.checkpoint_path, self.sim.checked_objects(),
                                     {"frame": self.sim.frame, "time": self.sim.time,
                                      "substeps_total": self.sim.substeps_total})
-                self.manifest["frames"].append(_jsonable(record))
-                self.manifest["status"] = "complete" if self.sim.frame >= self.frames else "running"
-                write_json(self.manifest_path, self.manifest)
                 if self.progress:
                     self.progress(record)
         finally:

@@ -61,8 +61,12 @@ def test_bench_json_has_the_documented_figures(tmp_path):
         assert 0.0 <= rec["pressure_residual"] <= rec["pressure_tolerance"] * 1.01
         for kern in ("advection", "smoother_sweep"):
             k = rec["kernels"][kern]
-            assert k["GBps"] > 0.0 and k["bytes_per_cell"] == data["bytes_per_cell"][kern]
+            assert k["GBps"] > 0.0 and k["bytes_per_cell"] == data["bytes_per_cell"][k["model"]]
             assert k["share_of_wp_copy"] == pytest.approx(k["GBps"] / copy["wp_copy_GBps"])
+    # Warp times CUDA activity only: the per-kernel profile is null on the CPU, and says so
+    assert rec["kernel_profile"] is None
+    # the scenes advect their scalars with MacCormack (the default): the two-pass byte model
+    assert rec["kernels"]["advection"]["model"] == "advection_maccormack"
     # only the coupled scene has a solid, and it burns
     assert data["scenes"]["plume"]["16"]["stages_ms"]["solid"] == 0.0
     assert data["scenes"]["match"]["16"]["stages_ms"]["solid"] > 0.0

@@ -92,6 +92,32 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, plume_ru
         assert np.array_equal(ga[name][0], gb[name][0])
 
 
+def test_a_kill_between_listing_a_frame_and_its_checkpoint_loses_no_frame(tmp_path, plume_run, monkeypatch):
+    """The process dies right after frame 3 is listed, before its checkpoint is written: --resume
+    goes back to frame 2's checkpoint, drops frame 3 and simulates it again, so every frame is
+    listed once and the result equals the uninterrupted run's."""
+    from sim import checkpoint
+
+    out = tmp_path / "killed"
+    real_save = checkpoint.save
+
+    def dying_save(path, objects, extra):
+        if extra["frame"] == 3:
+            raise KeyboardInterrupt("killed before the checkpoint of frame 3")
+        real_save(path, objects, extra)
+
+    monkeypatch.setattr(checkpoint, "save", dying_save)
+    with pytest.raises(KeyboardInterrupt):
+        main(tiny_args(out))
+    assert [f["index"] for f in json.load(open(out / "run.json"))["frames"]] == [1, 2, 3]
+    monkeypatch.setattr(checkpoint, "save", real_save)
+    assert main(tiny_args(out, "--resume")) == 0
+    a = json.load(open(out / "run.json"))
+    b = json.load(open(plume_run / "run.json"))
+    assert [f["index"] for f in a["frames"]] == [1, 2, 3, 4] and a["status"] == "complete"
+    assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
+
+
 def test_nan_stops_the_run_naming_field_and_frame_keeping_earlier_frames(tmp_path):
     scene = load_scene(PLUME, TINY)
     runner = Runner(scene, str(tmp_path / "nan"))
