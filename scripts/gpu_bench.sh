@@ -38,8 +38,8 @@ nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader 2>
 if [ "$STEP" = "profile" ]; then
     # Nsight Compute on the first launches of the heaviest kernels of a direct (uncaptured)
     # coupled 256^3 substep: speed of light, memory workload, occupancy, launch statistics
-    NCU_KERNELS="${NCU_KERNELS:-advect_cells_traced|advect_cells_mc2|advect_face_traced|apply_face_force|smooth_first|smooth_colour|residual|restrict_residual|prolong_add|pressure_correct_face|solid_geometry}"
-    ncu --target-processes all --kernel-name "regex:$NCU_KERNELS" --launch-count "${NCU_COUNT:-24}" \
+    NCU_KERNELS="${NCU_KERNELS:-advect_cells_traced|advect_cells_mc2|advect_face_traced|apply_face_force|smooth_first|smooth_colour|residual|restrict_residual|prolong_add|matvec_dot|update_solution|pressure_correct_face|solid_geometry}"
+    ncu --target-processes all --kernel-name "regex:$NCU_KERNELS" --launch-count "${NCU_COUNT:-70}" \
         --section SpeedOfLight --section MemoryWorkloadAnalysis --section Occupancy --section LaunchStats \
         "$PY" -m sim.cli bench --device cuda --res "${NCU_RES:-256}" --scenes match --repeats 1 --warmup 0 \
         --capture off --no-poisson > "$OUT/ncu.txt" 2>&1

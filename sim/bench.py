@@ -53,8 +53,9 @@ BYTES_PER_CELL = {
     # four forward results, both points and the occupancy and writes four results (76 B)
     "advection_maccormack": 148,
     # one red-black Gauss-Seidel sweep (both colours) of the finest level: per colour x read and
-    # written, b and mask read, as whole cache lines since the colours interleave along k (16 B)
-    "smoother_sweep": 32,
+    # written, b read and the one-byte diagonal (13 B), as whole cache lines since the colours
+    # interleave along k
+    "smoother_sweep": 26,
     # a copy reads and writes each element once
     "copy": 8,
 }
