@@ -9,6 +9,7 @@ every SM busy (a launch of a few thousand threads cannot cover the memory latenc
 atomics on the result stay a few per SM; a per-cell atomic on one address serialises the whole grid.
 """
 import math
+from typing import Any
 
 import warp as wp
 
@@ -57,3 +58,12 @@ def block_max(out: wp.array(dtype=float), slot: int, value: float, lane: int):
     m = wp.tile_max(wp.tile(value))
     if lane == 0:
         wp.atomic_max(out, slot, m[0])
+
+
+@wp.kernel
+def flag_nonfinite(a: wp.array(dtype=Any), flags: wp.array(dtype=wp.int32), slot: int):
+    """flags[slot] = 1 if any element of the flat array ``a`` holds a NaN or an Inf (scalars,
+    vectors or matrices of floats). A plain store, no atomic: every writer writes the same 1."""
+    i = wp.tid()
+    if not wp.isfinite(a[i]):
+        flags[slot] = 1

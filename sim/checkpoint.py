@@ -95,11 +95,36 @@ def load(path: str, objs: dict) -> dict:
     return {k[len("__extra__."):]: data[k] for k in data if k.startswith("__extra__.")}
 
 
+_FLOAT_SCALARS = (wp.float16, wp.float32, wp.float64)
+
+
 def nonfinite(objs: dict):
-    """(key) of the first float array holding a NaN or Inf, or None."""
+    """(key) of the first float array holding a NaN or Inf, or None.
+
+    The test runs on each array's device (``fluid.reduce.flag_nonfinite``, one flag per array)
+    and the host reads the flags once, so a GPU run does not copy its fields to the host every
+    frame; host (numpy) arrays are tested on the host."""
+    from fluid.reduce import flag_nonfinite
+
+    checked = []  # (key, device array) in walk order
     for key, _, _, value in walk(objs):
         if isinstance(value, wp.array):
-            a = value.numpy()
-            if a.dtype.kind == "f" and not np.isfinite(a).all():
-                return key
+            scalar = getattr(value.dtype, "_wp_scalar_type_", value.dtype)  # a vector's or matrix's scalar
+            if scalar in _FLOAT_SCALARS and value.size > 0:
+                checked.append((key, value))
+        elif isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
+            return key
+    flags = {}
+    for n, (key, value) in enumerate(checked):
+        dev = str(value.device)
+        if dev not in flags:
+            flags[dev] = wp.zeros(len(checked), dtype=wp.int32, device=value.device)
+        flat = value.flatten() if value.is_contiguous else wp.clone(value).flatten()
+        wp.launch(flag_nonfinite, flat.size, [flat, flags[dev], n], device=value.device)
+    hits = np.zeros(len(checked), dtype=bool)
+    for f in flags.values():
+        hits |= f.numpy() != 0
+    for n, (key, _) in enumerate(checked):
+        if hits[n]:
+            return key
     return None

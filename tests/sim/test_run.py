@@ -118,6 +118,26 @@ def test_a_kill_between_listing_a_frame_and_its_checkpoint_loses_no_frame(tmp_pa
     assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
 
 
+def test_nonfinite_is_found_on_the_device_in_vector_and_float64_arrays():
+    """The per-frame NaN/Inf test names the first bad array in walk order, for float32 grids,
+    vec3 grids and float64 books alike, and finds nothing in a healthy state."""
+    from sim import checkpoint
+    from sim.simulation import Simulation
+
+    sim = Simulation(load_scene(PLUME, TINY))
+    objs = sim.checked_objects()
+    assert checkpoint.nonfinite(objs) is None
+    f = sim.fluid
+    sv = f.solid_velocity.numpy().copy()
+    sv[1, 2, 3] = (0.0, np.inf, 0.0)
+    f.solid_velocity.assign(sv)
+    assert checkpoint.nonfinite(objs) == "fluid.solid_velocity"
+    acc = f._fuel_acc.numpy().copy()
+    acc[0] = np.nan
+    f._fuel_acc.assign(acc)  # float64, and before solid_velocity in walk order
+    assert checkpoint.nonfinite(objs) == "fluid._fuel_acc"
+
+
 def test_nan_stops_the_run_naming_field_and_frame_keeping_earlier_frames(tmp_path):
     scene = load_scene(PLUME, TINY)
     runner = Runner(scene, str(tmp_path / "nan"))
