@@ -130,11 +130,13 @@ def solid_geometry(
     occupancy (from phi at the inverse-mapped positions of 8 sub-cell points) and boundary velocity
     (at its inverse-mapped centre)."""
     c = wp.tid()
-    # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
-    # neighbouring addresses (coalesced on CUDA)
-    k = c % nz
-    j = (c // nz) % ny
-    i = c // (nz * ny)
+    # i fastest on purpose: a warp then covers 32 cells along x, and only the cells inside the
+    # lattice's bounds do the costly inverse mapping. Measured on an H100 at 256^3 with the match
+    # along x: 0.72 ms this way, 3.2 ms with k fastest (coalesced writes of world_phi, but warps
+    # that straddle the thin bounds across z, at 158 registers a thread and 4 % occupancy)
+    i = c % nx
+    j = (c // nx) % ny
+    k = c // (nx * ny)
     x = f_origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f_dx
     lo = aabb[0]
     hi = aabb[1]

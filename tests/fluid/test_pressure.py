@@ -209,7 +209,8 @@ def test_non_cubic_odd_levels(device):
 
 def test_shift_decode_equals_division(device):
     """On power-of-two grids the stencil kernels decode flat indices with shifts and masks; the
-    same solve with the division decode forced gives bit-identical pressure and iterations."""
+    same solve with the division decode forced gives the same iterations and the same pressure
+    (to rounding)."""
     from fluid.pressure import grid_shifts
 
     shape = (12, 16, 32)
@@ -226,7 +227,9 @@ def test_shift_decode_equals_division(device):
     p_slow = wp.zeros(shape, dtype=float, device=device)
     slow.solve(wp.array(rhs, dtype=float, device=device), wp.array(solid, dtype=float, device=device), p_slow)
     assert slow.stats()["iterations"] == fast.stats()["iterations"]
-    assert np.array_equal(p_slow.numpy(), p_fast)
+    # equal to rounding (float atomics of the block reductions add in no fixed order on CUDA);
+    # a wrong decode would pick wrong neighbours and change the solution everywhere
+    assert np.allclose(p_slow.numpy(), p_fast, rtol=0.0, atol=1e-5 * np.abs(p_fast).max())
 
 
 def test_warm_start_from_solution(device):
