@@ -78,7 +78,8 @@ def load(path: str, objs: dict) -> dict:
         data = {k: z[k] for k in z.files}
     for key, owner, name, value in walk(objs):
         if key not in data:
-            raise ValueError(f"checkpoint {path} has no entry {key!r}: it was written by a different scene")
+            raise ValueError(f"checkpoint {path} has no entry {key!r}: it was written by a different scene "
+                             f"or by another version of firesim; use --force to start over")
         saved = data[key]
         if isinstance(value, wp.array):
             if tuple(saved.shape) != tuple(value.numpy().shape):

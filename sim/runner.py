@@ -4,8 +4,10 @@ Per frame, in this order: simulate, check every field for NaN/Inf, write the VDB
 temporary names and rename them, list the frame in ``run.json``, and only then write the
 checkpoint. A crash or Ctrl-C therefore never leaves a listed frame half written, and
 ``--resume`` continues from the last checkpoint as if the run had never stopped: frames listed
-after it are dropped and simulated again. (The other order loses a frame: a process killed
-between a checkpoint and the listing of its frame would resume after a frame it never listed.)
+after it are dropped and simulated again, and without any checkpoint yet it starts over. (The
+other order loses a frame: a process killed between a checkpoint and the listing of its frame
+would resume after a frame it never listed.) The status is ``complete`` only once the last
+frame's checkpoint is written.
 """
 from __future__ import annotations
 
@@ -118,10 +120,11 @@ class Runner:
                 os.remove(p)
 
     def _restore(self):
-        """Continue from the checkpoint: frames listed after it are dropped (they will be redone)."""
+        """Continue from the checkpoint: frames listed after it are dropped (they will be redone).
+        Without a checkpoint (a run stopped before its first one was written) the run starts
+        again from the beginning, its listed frames dropped and simulated again."""
         if not os.path.isfile(self.checkpoint_path):
-            if self.manifest["frames"]:
-                raise SceneError(f"--resume: {self.checkpoint_path} is missing; use --force to start over")
+            self.manifest["frames"] = []
             return
         extra = checkpoint.load(self.checkpoint_path, self.sim.checked_objects())
         frame = int(extra["frame"])
@@ -154,12 +157,15 @@ class Runner:
                                    f"Try a smaller time.cfl or more time.max_substeps.")
                 record["files"] = self._write_files(record["index"])
                 self.manifest["frames"].append(_jsonable(record))
-                self.manifest["status"] = "complete" if self.sim.frame >= self.frames else "running"
+                self.manifest["status"] = "running"
                 write_json(self.manifest_path, self.manifest)
                 if record["index"] % self.scene.output.checkpoint_every == 0 or record["index"] == self.frames:
                     checkpoint.save(self.checkpoint_path, self.sim.checked_objects(),
                                     {"frame": self.sim.frame, "time": self.sim.time,
                                      "substeps_total": self.sim.substeps_total})
+                if self.sim.frame >= self.frames:  # complete only once its last checkpoint is written
+                    self.manifest["status"] = "complete"
+                    write_json(self.manifest_path, self.manifest)
                 if self.progress:
                     self.progress(record)
         finally:

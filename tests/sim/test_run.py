@@ -118,6 +118,31 @@ def test_a_kill_between_listing_a_frame_and_its_checkpoint_loses_no_frame(tmp_pa
     assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
 
 
+def test_resume_without_a_checkpoint_starts_over(tmp_path, plume_run, monkeypatch):
+    """Killed after frame 1 is listed but before the first checkpoint exists: --resume starts from
+    the beginning (frame 1 is simulated again) and ends equal to the uninterrupted run."""
+    from sim import checkpoint
+
+    out = tmp_path / "first"
+
+    def dying_save(path, objects, extra):
+        raise KeyboardInterrupt("killed before the first checkpoint")
+
+    real_save = checkpoint.save
+    monkeypatch.setattr(checkpoint, "save", dying_save)
+    with pytest.raises(KeyboardInterrupt):
+        main(tiny_args(out))
+    m = json.load(open(out / "run.json"))
+    assert [f["index"] for f in m["frames"]] == [1] and m["status"] == "running"
+    assert not os.path.exists(out / "checkpoint.npz")
+    monkeypatch.setattr(checkpoint, "save", real_save)
+    assert main(tiny_args(out, "--resume")) == 0
+    a = json.load(open(out / "run.json"))
+    b = json.load(open(plume_run / "run.json"))
+    assert [f["index"] for f in a["frames"]] == [1, 2, 3, 4] and a["status"] == "complete"
+    assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
+
+
 def test_nonfinite_is_found_on_the_device_in_vector_and_float64_arrays():
     """The per-frame NaN/Inf test names the first bad array in walk order, for float32 grids,
     vec3 grids and float64 books alike, and finds nothing in a healthy state."""
