@@ -8,9 +8,11 @@ Jensen 2002), one ``step(dt)`` per substep:
    the step: semi-Lagrangian with an RK2 backtrace, or MacCormack with the clamping limiter
    (Selle et al. 2008), per field; the fuel optionally gets a global conservative correction;
 3. combustion (heat release, smoke, flame, expansion source S) and cooling/dissipation;
-4. forces: ideal-gas buoyancy and smoke weight against the gravity vector, vorticity confinement;
-5. projection: div u = S with solids and walls Neumann (the solid's velocity on its faces) and
-   open domain faces Dirichlet (p = 0 outside), solved by ``fluid.pressure.PressureSolver``;
+4. forces: ideal-gas buoyancy and smoke weight against the gravity vector, vorticity confinement,
+   applied on the faces in the same pass that imposes the face boundary conditions (0 on walls,
+   the solid's velocity on faces touching a solid);
+5. projection: div u = S with solids and walls Neumann (their faces keep the values of step 4)
+   and open domain faces Dirichlet (p = 0 outside), solved by ``fluid.pressure.PressureSolver``;
 6. the temperature is extended one cell into solids (for coupling's surface sampling).
 
 The step holds no host reads and keeps every array's identity (``coupling`` holds references to
