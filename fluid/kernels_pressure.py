@@ -123,6 +123,65 @@ def _nsum64(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, n
 # --------------------------------------------------------------------------------------------
 
 
+@wp.func
+def _is_on(v: float, on_above: int) -> bool:
+    if on_above != 0:
+        return v > 0.5
+    return v <= 0.5
+
+
+@wp.func
+def _face_count(
+    a: wp.array(dtype=float),
+    c: int,
+    i: int,
+    j: int,
+    k: int,
+    nx: int,
+    ny: int,
+    nz: int,
+    open_lo: wp.vec3i,
+    open_hi: wp.vec3i,
+    on_above: int,
+) -> int:
+    """Faces of cell c toward an "on" neighbour or an open domain face: a neighbour is on when
+    its ``a`` > 0.5 (``on_above`` = 1: a is the activity mask) or <= 0.5 (0: a is the solid
+    occupancy, on = fluid)."""
+    si = ny * nz
+    n = int(0)
+    if i > 0:
+        if _is_on(a[c - si], on_above):
+            n += 1
+    elif open_lo[0] != 0:
+        n += 1
+    if i < nx - 1:
+        if _is_on(a[c + si], on_above):
+            n += 1
+    elif open_hi[0] != 0:
+        n += 1
+    if j > 0:
+        if _is_on(a[c - nz], on_above):
+            n += 1
+    elif open_lo[1] != 0:
+        n += 1
+    if j < ny - 1:
+        if _is_on(a[c + nz], on_above):
+            n += 1
+    elif open_hi[1] != 0:
+        n += 1
+    if k > 0:
+        if _is_on(a[c - 1], on_above):
+            n += 1
+    elif open_lo[2] != 0:
+        n += 1
+    if k < nz - 1:
+        if _is_on(a[c + 1], on_above):
+            n += 1
+    elif open_hi[2] != 0:
+        n += 1
+    return n
+
+
 @wp.kernel
 def build_fine_mask(
     solid: wp.array(dtype=float),
@@ -137,50 +196,12 @@ def build_fine_mask(
     a fluid neighbour or an open domain face. A fluid cell walled in on all six sides has an
     empty matrix row; it is left out of the solve (p = 0 there)."""
     c = wp.tid()
-    ijk = _decode(c, ny, nz)
-    i = ijk[0]
-    j = ijk[1]
-    k = ijk[2]
-    if solid[c] > 0.5:
-        mask[c] = 0.0
-        return
-    sj = nz
-    si = ny * nz
-    n = int(0)
-    if i > 0:
-        if solid[c - si] <= 0.5:
-            n += 1
-    elif open_lo[0] != 0:
-        n += 1
-    if i < nx - 1:
-        if solid[c + si] <= 0.5:
-            n += 1
-    elif open_hi[0] != 0:
-        n += 1
-    if j > 0:
-        if solid[c - sj] <= 0.5:
-            n += 1
-    elif open_lo[1] != 0:
-        n += 1
-    if j < ny - 1:
-        if solid[c + sj] <= 0.5:
-            n += 1
-    elif open_hi[1] != 0:
-        n += 1
-    if k > 0:
-        if solid[c - 1] <= 0.5:
-            n += 1
-    elif open_lo[2] != 0:
-        n += 1
-    if k < nz - 1:
-        if solid[c + 1] <= 0.5:
-            n += 1
-    elif open_hi[2] != 0:
-        n += 1
-    if n > 0:
-        mask[c] = 1.0
-    else:
-        mask[c] = 0.0
+    m = float(0.0)
+    if solid[c] <= 0.5:
+        ijk = _decode(c, ny, nz)
+        if _face_count(solid, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi, 0) > 0:
+            m = 1.0
+    mask[c] = m
 
 
 @wp.kernel
@@ -226,38 +247,11 @@ def build_diag(
     (diag > 0). A coarse active cell with no active neighbour and no open face gets 0 too: it
     has no coupling to any other cell, and the stencil kernels leave it out consistently."""
     c = wp.tid()
-    d = float(0.0)
+    d = int(0)
     if mask[c] > 0.0:
         ijk = _decode(c, ny, nz)
-        i = ijk[0]
-        j = ijk[1]
-        k = ijk[2]
-        si = ny * nz
-        if i > 0:
-            d += mask[c - si]
-        elif open_lo[0] != 0:
-            d += 1.0
-        if i < nx - 1:
-            d += mask[c + si]
-        elif open_hi[0] != 0:
-            d += 1.0
-        if j > 0:
-            d += mask[c - nz]
-        elif open_lo[1] != 0:
-            d += 1.0
-        if j < ny - 1:
-            d += mask[c + nz]
-        elif open_hi[1] != 0:
-            d += 1.0
-        if k > 0:
-            d += mask[c - 1]
-        elif open_lo[2] != 0:
-            d += 1.0
-        if k < nz - 1:
-            d += mask[c + 1]
-        elif open_hi[2] != 0:
-            d += 1.0
-    diag[c] = wp.uint8(int(d))
+        d = _face_count(mask, c, ijk[0], ijk[1], ijk[2], nx, ny, nz, open_lo, open_hi, 1)
+    diag[c] = wp.uint8(d)
 
 
 # --------------------------------------------------------------------------------------------

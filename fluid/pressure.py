@@ -392,7 +392,6 @@ class PressureSolver:
         """Rounding polish (``kernels_pressure.polish_colour``): POLISH_SWEEPS sweeps of the seven
         colours of the float32 solution x."""
         nx, ny, nz = self.shape
-        mask = self.levels[0].mask
         # r = b - A x of the float32 x (the loop left the residual of x + x_lo there)
         self._launch_residual(x, 2)
         n7 = (nz + K.POLISH_COLOURS - 1) // K.POLISH_COLOURS

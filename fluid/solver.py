@@ -50,7 +50,6 @@ def _face_shapes(shape):
 
 
 _FACE_OFFSETS = (wp.vec3(0.0, 0.5, 0.5), wp.vec3(0.5, 0.0, 0.5), wp.vec3(0.5, 0.5, 0.0))
-_CELL_OFFSET = wp.vec3(0.5, 0.5, 0.5)
 
 
 def _check_scheme(scheme):

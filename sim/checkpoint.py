@@ -107,25 +107,27 @@ def nonfinite(objs: dict):
     frame; host (numpy) arrays are tested on the host."""
     from fluid.reduce import flag_nonfinite
 
-    checked = []  # (key, device array) in walk order
+    checked = []  # (key, Warp array or None, host verdict), in walk order
     for key, _, _, value in walk(objs):
         if isinstance(value, wp.array):
             scalar = getattr(value.dtype, "_wp_scalar_type_", value.dtype)  # a vector's or matrix's scalar
             if scalar in _FLOAT_SCALARS and value.size > 0:
-                checked.append((key, value))
-        elif isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
-            return key
+                checked.append((key, value, False))
+        elif isinstance(value, np.ndarray) and value.dtype.kind == "f":
+            checked.append((key, None, not np.isfinite(value).all()))
     flags = {}
-    for n, (key, value) in enumerate(checked):
+    for n, (key, value, _) in enumerate(checked):
+        if value is None:
+            continue
         dev = str(value.device)
         if dev not in flags:
             flags[dev] = wp.zeros(len(checked), dtype=wp.int32, device=value.device)
         flat = value.flatten() if value.is_contiguous else wp.clone(value).flatten()
         wp.launch(flag_nonfinite, flat.size, [flat, flags[dev], n], device=value.device)
-    hits = np.zeros(len(checked), dtype=bool)
+    hits = np.array([bad for _, _, bad in checked], dtype=bool)
     for f in flags.values():
         hits |= f.numpy() != 0
-    for n, (key, _) in enumerate(checked):
+    for n, (key, _, _) in enumerate(checked):
         if hits[n]:
             return key
     return None

@@ -14,8 +14,6 @@ from __future__ import annotations
 import os
 import platform
 import signal
-import sys
-import time as _time
 
 import numpy as np
 

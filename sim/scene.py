@@ -21,7 +21,7 @@ from coupling.ffd.params import FFDParams
 from fluid.params import FluidParams
 from solid.params import ShapeSpec, SolidMaterial
 
-from .schema import SceneError, build, dotted, locate
+from .schema import SceneError, build, locate
 
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 GRID_NAMES = ("density", "temperature", "flame", "fuel", "velocity", "levelset")

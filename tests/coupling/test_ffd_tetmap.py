@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from coupling.ffd import FaceMap, FFDParams, Lattice, StickDeformer, SheetDeformer, TetMap
+from coupling.ffd import FaceMap, FFDParams, Lattice, StickDeformer, TetMap
 
 
 def _points(lat, n, rng, margin=0.0):

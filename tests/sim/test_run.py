@@ -92,49 +92,28 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, plume_ru
         assert np.array_equal(ga[name][0], gb[name][0])
 
 
-def test_a_kill_between_listing_a_frame_and_its_checkpoint_loses_no_frame(tmp_path, plume_run, monkeypatch):
-    """The process dies right after frame 3 is listed, before its checkpoint is written: --resume
-    goes back to frame 2's checkpoint, drops frame 3 and simulates it again, so every frame is
-    listed once and the result equals the uninterrupted run's."""
+@pytest.mark.parametrize("kill_frame, listed", [(3, [1, 2, 3]), (1, [1])])
+def test_a_kill_before_a_checkpoint_loses_no_frame(tmp_path, plume_run, monkeypatch, kill_frame, listed):
+    """The process dies right after frame ``kill_frame`` is listed, before its checkpoint is
+    written. Frame 3: --resume goes back to frame 2's checkpoint, drops frame 3 and simulates it
+    again. Frame 1 (no checkpoint exists yet): --resume starts from the beginning. Either way
+    every frame is listed once and the result equals the uninterrupted run's."""
     from sim import checkpoint
 
     out = tmp_path / "killed"
     real_save = checkpoint.save
 
     def dying_save(path, objects, extra):
-        if extra["frame"] == 3:
-            raise KeyboardInterrupt("killed before the checkpoint of frame 3")
+        if extra["frame"] == kill_frame:
+            raise KeyboardInterrupt(f"killed before the checkpoint of frame {kill_frame}")
         real_save(path, objects, extra)
 
     monkeypatch.setattr(checkpoint, "save", dying_save)
     with pytest.raises(KeyboardInterrupt):
         main(tiny_args(out))
-    assert [f["index"] for f in json.load(open(out / "run.json"))["frames"]] == [1, 2, 3]
-    monkeypatch.setattr(checkpoint, "save", real_save)
-    assert main(tiny_args(out, "--resume")) == 0
-    a = json.load(open(out / "run.json"))
-    b = json.load(open(plume_run / "run.json"))
-    assert [f["index"] for f in a["frames"]] == [1, 2, 3, 4] and a["status"] == "complete"
-    assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
-
-
-def test_resume_without_a_checkpoint_starts_over(tmp_path, plume_run, monkeypatch):
-    """Killed after frame 1 is listed but before the first checkpoint exists: --resume starts from
-    the beginning (frame 1 is simulated again) and ends equal to the uninterrupted run."""
-    from sim import checkpoint
-
-    out = tmp_path / "first"
-
-    def dying_save(path, objects, extra):
-        raise KeyboardInterrupt("killed before the first checkpoint")
-
-    real_save = checkpoint.save
-    monkeypatch.setattr(checkpoint, "save", dying_save)
-    with pytest.raises(KeyboardInterrupt):
-        main(tiny_args(out))
     m = json.load(open(out / "run.json"))
-    assert [f["index"] for f in m["frames"]] == [1] and m["status"] == "running"
-    assert not os.path.exists(out / "checkpoint.npz")
+    assert [f["index"] for f in m["frames"]] == listed and m["status"] == "running"
+    assert os.path.exists(out / "checkpoint.npz") == (kill_frame > 1)
     monkeypatch.setattr(checkpoint, "save", real_save)
     assert main(tiny_args(out, "--resume")) == 0
     a = json.load(open(out / "run.json"))

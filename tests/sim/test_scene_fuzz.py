@@ -1,6 +1,5 @@
 """Property-based: random and broken scenes either load or raise SceneError, never anything else."""
 import os
-import tomllib
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
