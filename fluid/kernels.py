@@ -214,7 +214,14 @@ def trace_kernel(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.a
         fwd[c[0], c[1], c[2]] = p + dtdx * v2
 
 
-@wp.kernel
+# The two cell-advection kernels carry a register cap: left alone, the compiler gives them 162-186
+# registers a thread (12 % occupancy on an H100, latency-bound gathers); capped at 128 they run
+# 1.5 times faster there (256^3: 6.20 -> 4.02 ms for the pair, 128^3: 0.79 -> 0.52 ms; 96 gave
+# 5.84 ms and 64 15.3 ms, spilling; docs/bench/h100_variants_1.txt). The CPU ignores the cap.
+ADVECT_MAX_REGISTERS = 128
+
+
+@wp.kernel(cuda_max_registers=ADVECT_MAX_REGISTERS)
 def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
                         a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
                         a3: wp.array3d(dtype=float), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
@@ -249,7 +256,7 @@ def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), 
     o3[i, j, k] = val[3]
 
 
-@wp.kernel
+@wp.kernel(cuda_max_registers=ADVECT_MAX_REGISTERS)
 def advect_cells_mc2(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
                      a3: wp.array3d(dtype=float), h0: wp.array3d(dtype=float), h1: wp.array3d(dtype=float),
                      h2: wp.array3d(dtype=float), h3: wp.array3d(dtype=float),

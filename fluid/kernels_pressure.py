@@ -80,47 +80,32 @@ def _decode_fast(c: int, ny: int, nz: int, sh: wp.vec3i) -> wp.vec3i:
 def _nsum(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> float:
     """Sum of x over the (up to six) in-grid neighbours of cell c = (i, j, k). x must be zero on
     inactive cells (every array the solver applies A to is), so this is the sum over the fluid
-    neighbours of the matrix row."""
+    neighbours of the matrix row. Branch-free: all six loads are issued at once (an off-grid
+    neighbour loads cell c and is selected away), which the GPU overlaps."""
     si = ny * nz
-    s = float(0.0)
-    if i > 0:
-        s += x[c - si]
-    if i < nx - 1:
-        s += x[c + si]
-    if j > 0:
-        s += x[c - nz]
-    if j < ny - 1:
-        s += x[c + nz]
-    if k > 0:
-        s += x[c - 1]
-    if k < nz - 1:
-        s += x[c + 1]
-    return s
+    a = x[wp.where(i > 0, c - si, c)]
+    b = x[wp.where(i < nx - 1, c + si, c)]
+    d = x[wp.where(j > 0, c - nz, c)]
+    e = x[wp.where(j < ny - 1, c + nz, c)]
+    f = x[wp.where(k > 0, c - 1, c)]
+    g = x[wp.where(k < nz - 1, c + 1, c)]
+    return (((((wp.where(i > 0, a, 0.0) + wp.where(i < nx - 1, b, 0.0)) + wp.where(j > 0, d, 0.0))
+              + wp.where(j < ny - 1, e, 0.0)) + wp.where(k > 0, f, 0.0)) + wp.where(k < nz - 1, g, 0.0))
 
 
 @wp.func
 def _nsum64(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> wp.float64:
     """``_nsum`` accumulated in float64 (the true residual near convergence)."""
     si = ny * nz
-    s = wp.float64(0.0)
-    if i > 0:
-        s += wp.float64(x[c - si])
-    if i < nx - 1:
-        s += wp.float64(x[c + si])
-    if j > 0:
-        s += wp.float64(x[c - nz])
-    if j < ny - 1:
-        s += wp.float64(x[c + nz])
-    if k > 0:
-        s += wp.float64(x[c - 1])
-    if k < nz - 1:
-        s += wp.float64(x[c + 1])
-    return s
-
-
-# --------------------------------------------------------------------------------------------
-# Masks
-# --------------------------------------------------------------------------------------------
+    z = wp.float64(0.0)
+    a = wp.float64(x[wp.where(i > 0, c - si, c)])
+    b = wp.float64(x[wp.where(i < nx - 1, c + si, c)])
+    d = wp.float64(x[wp.where(j > 0, c - nz, c)])
+    e = wp.float64(x[wp.where(j < ny - 1, c + nz, c)])
+    f = wp.float64(x[wp.where(k > 0, c - 1, c)])
+    g = wp.float64(x[wp.where(k < nz - 1, c + 1, c)])
+    return (((((wp.where(i > 0, a, z) + wp.where(i < nx - 1, b, z)) + wp.where(j > 0, d, z))
+              + wp.where(j < ny - 1, e, z)) + wp.where(k > 0, f, z)) + wp.where(k < nz - 1, g, z))
 
 
 @wp.func
@@ -370,28 +355,6 @@ def prepare_guess(
 
 
 @wp.kernel
-def residual(
-    x: wp.array(dtype=float),
-    b: wp.array(dtype=float),
-    diag: wp.array(dtype=wp.uint8),
-    r: wp.array(dtype=float),
-    nx: int,
-    ny: int,
-    nz: int,
-    sh: wp.vec3i,
-    inv_h2: float,
-):
-    """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
-    c = wp.tid()
-    v = float(0.0)
-    dc = float(diag[c])
-    if dc > 0.0:
-        ijk = _decode_fast(c, ny, nz, sh)
-        v = b[c] - inv_h2 * (dc * x[c] - _nsum(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-    r[c] = v
-
-
-@wp.kernel
 def residual_norm(
     x: wp.array(dtype=float),
     xlo: wp.array(dtype=float),
@@ -421,16 +384,20 @@ def residual_norm(
     acc = wp.float64(0.0)
     acc_c = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
-        v = wp.float64(0.0)
-        w = wp.float64(0.0)
+        # every load is issued before the activity test (the test would make the stencil's
+        # loads wait for diag's): 0.45 -> 0.25 ms at 256^3 on an H100 (docs/bench/h100_variants_1.txt)
+        ijk = _decode_fast(c, ny, nz, sh)
         dc = float(diag[c])
-        if dc > 0.0:
-            ijk = _decode_fast(c, ny, nz, sh)
-            d64 = wp.float64(dc)
-            v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - _nsum64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-            # A x_lo in float32: x_lo is the rounding error of x, so float32's relative error on
-            # it is far below the residual (and its neighbours need no float64 loads)
-            w = v - wp.float64(inv_h2_32 * (dc * xlo[c] - _nsum(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)))
+        s = _nsum64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
+        slo = _nsum(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
+        d64 = wp.float64(dc)
+        v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - s)
+        # A x_lo in float32: x_lo is the rounding error of x, so float32's relative error on
+        # it is far below the residual (and its neighbours need no float64 loads)
+        w = v - wp.float64(inv_h2_32 * (dc * xlo[c] - slo))
+        on = dc > 0.0
+        v = wp.where(on, v, wp.float64(0.0))
+        w = wp.where(on, w, wp.float64(0.0))
         if store == 1:
             r[c] = wp.float32(w)
         elif store == 2:
@@ -509,11 +476,11 @@ def matvec_dot(
     gs = grid_stride(blk, lane, blocks)
     acc = wp.float64(0.0)
     for c in range(gs[0], n, gs[1]):
+        ijk = _decode_fast(c, ny, nz, sh)  # loads before the activity test, as residual_norm
         dc = float(diag[c])
-        if dc > 0.0:
-            ijk = _decode_fast(c, ny, nz, sh)
-            v = inv_h2 * (dc * d[c] - _nsum(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-            acc += wp.float64(v) * wp.float64(d[c])
+        dd = d[c]
+        v = inv_h2 * (dc * dd - _nsum(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
+        acc += wp.where(dc > 0.0, wp.float64(v) * wp.float64(dd), wp.float64(0.0))
     block_sum(scalars, S_DQ, acc)
 
 
@@ -706,6 +673,166 @@ def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int,
     return v
 
 
+# ------------------------------------------------------------------------------------------------
+# multigrid: one cell of each operation. A level's arrays may be a slice of longer buffers that
+# hold several levels (``vcycle_small``): ``o`` is the level's first element there (0 for arrays
+# of their own), and c the cell's index within the level.
+
+@wp.func
+def _smooth_first_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                       o: int, c: int, nx: int, ny: int, nz: int, sh: wp.vec3i, h2: float):
+    """``smooth_first`` at cell c of the level at offset o."""
+    g = o + c
+    v = float(0.0)
+    dc = float(diag[g])
+    if dc > 0.0:
+        ijk = _decode_fast(c, ny, nz, sh)
+        i = ijk[0]
+        j = ijk[1]
+        k = ijk[2]
+        if ((i + j + k) & 1) == 0:
+            v = h2 * b[g] / dc
+        else:
+            si = ny * nz
+            s = float(0.0)
+            if i > 0:
+                s += _first_red(b, diag, g - si, h2)
+            if i < nx - 1:
+                s += _first_red(b, diag, g + si, h2)
+            if j > 0:
+                s += _first_red(b, diag, g - nz, h2)
+            if j < ny - 1:
+                s += _first_red(b, diag, g + nz, h2)
+            if k > 0:
+                s += _first_red(b, diag, g - 1, h2)
+            if k < nz - 1:
+                s += _first_red(b, diag, g + 1, h2)
+            v = (h2 * b[g] + s) / dc
+    x[g] = v
+
+
+@wp.func
+def _smooth_colour_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                        o: int, t: int, nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float,
+                        colour: int):
+    """``smooth_colour`` for thread t (one cell of the colour) of the level at offset o."""
+    i = int(0)
+    j = int(0)
+    kk = int(0)
+    if sh[0] >= 0:
+        kk = t & (half_nz - 1)
+        row = t >> sh[2]
+        i = row >> sh[1]
+        j = row & (ny - 1)
+    else:
+        row = t // half_nz
+        kk = t - row * half_nz
+        i = row // ny
+        j = row - i * ny
+    k = 2 * kk + ((i + j + colour) & 1)
+    if k < nz:
+        g = o + (i * ny + j) * nz + k
+        dc = float(diag[g])
+        # loads before the activity test (see residual_norm); an inactive cell computes and drops it
+        val = (h2 * b[g] + _nsum(x, g, i, j, k, nx, ny, nz)) / wp.max(dc, 1.0)
+        if dc > 0.0:
+            x[g] = val
+
+
+@wp.func
+def _residual_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                   r: wp.array(dtype=float), o: int, c: int, nx: int, ny: int, nz: int, sh: wp.vec3i,
+                   inv_h2: float):
+    """``residual`` at cell c of the level at offset o."""
+    g = o + c
+    ijk = _decode_fast(c, ny, nz, sh)  # loads before the activity test (see residual_norm)
+    dc = float(diag[g])
+    v = b[g] - inv_h2 * (dc * x[g] - _nsum(x, g, ijk[0], ijk[1], ijk[2], nx, ny, nz))
+    r[g] = wp.where(dc > 0.0, v, 0.0)
+
+
+@wp.func
+def _fold_weight(d: int, f: int, nf: int, fold_lo: float, fold_hi: float) -> float:
+    """Weight of fine cell f = 2I + d (d in -1..2) in coarse cell I along one axis, with the
+    coarse ghost cell beyond a domain face folded back onto the first/last coarse cell."""
+    w = 0.25
+    if d == 0 or d == 1:
+        w = 0.75
+    if f == 0 and d == 0:
+        w += 0.25 * fold_lo
+    if f == nf - 1 and d == 1:
+        w += 0.25 * fold_hi
+    return w
+
+
+@wp.func
+def _restrict_cell(r_f: wp.array(dtype=float), o_f: int, diag_c: wp.array(dtype=wp.uint8), b_c: wp.array(dtype=float),
+                   o_c: int, c: int, fx: int, fy: int, fz: int, cy: int, cz: int, sh_c: wp.vec3i,
+                   fold_lo: wp.vec3, fold_hi: wp.vec3):
+    """``restrict_residual`` at coarse cell c (fine level at offset o_f, coarse at o_c)."""
+    ijk = _decode_fast(c, cy, cz, sh_c)  # loads before the activity test (see residual_norm)
+    on = diag_c[o_c + c] != wp.uint8(0)
+    s = float(0.0)
+    for di in range(4):
+        fi = 2 * ijk[0] + di - 1
+        if fi >= 0 and fi < fx:
+            wi = _fold_weight(di - 1, fi, fx, fold_lo[0], fold_hi[0])
+            for dj in range(4):
+                fj = 2 * ijk[1] + dj - 1
+                if fj >= 0 and fj < fy:
+                    wj = _fold_weight(dj - 1, fj, fy, fold_lo[1], fold_hi[1])
+                    base = o_f + (fi * fy + fj) * fz
+                    for dk in range(4):
+                        fk = 2 * ijk[2] + dk - 1
+                        if fk >= 0 and fk < fz:
+                            wk = _fold_weight(dk - 1, fk, fz, fold_lo[2], fold_hi[2])
+                            s += wi * wj * wk * r_f[base + fk]
+    b_c[o_c + c] = wp.where(on, 0.125 * s, 0.0)
+
+
+@wp.func
+def _prolong_axis(f: int, nc: int, side: int, fold_lo: float, fold_hi: float) -> wp.vec2:
+    """(coarse index, weight) of slot ``side`` (0: parent, 1: the other neighbour) of fine cell f
+    along one axis. A neighbour beyond a domain face is a ghost: folded onto the parent with
+    the ghost's sign (+1 wall: mirror, -1 open: odd mirror about the Dirichlet face); weight 0
+    if out of range otherwise."""
+    p = f // 2
+    if side == 0:
+        return wp.vec2(float(p), 0.75)
+    o = p + 2 * (f - 2 * p) - 1  # p-1 for even f, p+1 for odd f
+    if o < 0:
+        return wp.vec2(float(p), 0.25 * fold_lo)
+    if o >= nc:
+        return wp.vec2(float(p), 0.25 * fold_hi)
+    return wp.vec2(float(o), 0.25)
+
+
+@wp.func
+def _prolong_cell(x_c: wp.array(dtype=float), o_c: int, diag_f: wp.array(dtype=wp.uint8), x_f: wp.array(dtype=float),
+                  o_f: int, c: int, fy: int, fz: int, sh_f: wp.vec3i, cx: int, cy: int, cz: int,
+                  fold_lo: wp.vec3, fold_hi: wp.vec3):
+    """``prolong_add`` at fine cell c (coarse level at offset o_c, fine at o_f)."""
+    g = o_f + c
+    ijk = _decode_fast(c, fy, fz, sh_f)  # loads before the activity test (see residual_norm)
+    on = diag_f[g] != wp.uint8(0)
+    xf = x_f[g]
+    s = float(0.0)
+    for a in range(2):
+        ai = _prolong_axis(ijk[0], cx, a, fold_lo[0], fold_hi[0])
+        ci = int(ai[0])
+        for bb in range(2):
+            aj = _prolong_axis(ijk[1], cy, bb, fold_lo[1], fold_hi[1])
+            base = o_c + (ci * cy + int(aj[0])) * cz
+            for q in range(2):
+                ak = _prolong_axis(ijk[2], cz, q, fold_lo[2], fold_hi[2])
+                s += ai[1] * aj[1] * ak[1] * x_c[base + int(ak[0])]
+    if on:
+        x_f[g] = xf + s
+
+
+# ------------------------------------------------------------------------------------------------
+# multigrid kernels: one launch per operation and level
+
 @wp.kernel
 def smooth_first(
     x: wp.array(dtype=float),
@@ -721,33 +848,7 @@ def smooth_first(
     h^2 b / n_c (their neighbours are all zero), black cells (h^2 b + sum of their red
     neighbours' new values) / n_c, computed from those neighbours' b and n_c. Equals the two
     half sweeps it replaces; full flat launch, writes every cell (0 off the active ones)."""
-    c = wp.tid()
-    v = float(0.0)
-    dc = float(diag[c])
-    if dc > 0.0:
-        ijk = _decode_fast(c, ny, nz, sh)
-        i = ijk[0]
-        j = ijk[1]
-        k = ijk[2]
-        if ((i + j + k) & 1) == 0:
-            v = h2 * b[c] / dc
-        else:
-            si = ny * nz
-            s = float(0.0)
-            if i > 0:
-                s += _first_red(b, diag, c - si, h2)
-            if i < nx - 1:
-                s += _first_red(b, diag, c + si, h2)
-            if j > 0:
-                s += _first_red(b, diag, c - nz, h2)
-            if j < ny - 1:
-                s += _first_red(b, diag, c + nz, h2)
-            if k > 0:
-                s += _first_red(b, diag, c - 1, h2)
-            if k < nz - 1:
-                s += _first_red(b, diag, c + 1, h2)
-            v = (h2 * b[c] + s) / dc
-    x[c] = v
+    _smooth_first_cell(x, b, diag, 0, wp.tid(), nx, ny, nz, sh, h2)
 
 
 @wp.kernel
@@ -765,41 +866,23 @@ def smooth_colour(
 ):
     """One red-black Gauss-Seidel half sweep over the cells with (i+j+k) % 2 == colour.
     Launched over nx * ny * ceil(nz/2) threads; each thread owns one cell of that colour."""
-    t = wp.tid()
-    i = int(0)
-    j = int(0)
-    kk = int(0)
-    if sh[0] >= 0:
-        kk = t & (half_nz - 1)
-        row = t >> sh[2]
-        i = row >> sh[1]
-        j = row & (ny - 1)
-    else:
-        row = t // half_nz
-        kk = t - row * half_nz
-        i = row // ny
-        j = row - i * ny
-    k = 2 * kk + ((i + j + colour) & 1)
-    if k >= nz:
-        return
-    c = (i * ny + j) * nz + k
-    dc = float(diag[c])
-    if dc > 0.0:
-        x[c] = (h2 * b[c] + _nsum(x, c, i, j, k, nx, ny, nz)) / dc
+    _smooth_colour_cell(x, b, diag, 0, wp.tid(), nx, ny, nz, half_nz, sh, h2, colour)
 
 
-@wp.func
-def _fold_weight(d: int, f: int, nf: int, fold_lo: float, fold_hi: float) -> float:
-    """Weight of fine cell f = 2I + d (d in -1..2) in coarse cell I along one axis, with the
-    coarse ghost cell beyond a domain face folded back onto the first/last coarse cell."""
-    w = 0.25
-    if d == 0 or d == 1:
-        w = 0.75
-    if f == 0 and d == 0:
-        w += 0.25 * fold_lo
-    if f == nf - 1 and d == 1:
-        w += 0.25 * fold_hi
-    return w
+@wp.kernel
+def residual(
+    x: wp.array(dtype=float),
+    b: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
+    r: wp.array(dtype=float),
+    nx: int,
+    ny: int,
+    nz: int,
+    sh: wp.vec3i,
+    inv_h2: float,
+):
+    """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
+    _residual_cell(x, b, diag, r, 0, wp.tid(), nx, ny, nz, sh, inv_h2)
 
 
 @wp.kernel
@@ -820,44 +903,7 @@ def restrict_residual(
     gathers fine cells 2I-1 .. 2I+2 per axis with weights 1/4, 3/4, 3/4, 1/4 (McAdams et al.
     2010, sec. 4), plus the folded ghost weights at domain faces. r_f is zero off the fine active
     cells; inactive coarse cells get 0."""
-    c = wp.tid()
-    if diag_c[c] == wp.uint8(0):
-        b_c[c] = 0.0
-        return
-    ijk = _decode_fast(c, cy, cz, sh_c)
-    s = float(0.0)
-    for di in range(4):
-        fi = 2 * ijk[0] + di - 1
-        if fi >= 0 and fi < fx:
-            wi = _fold_weight(di - 1, fi, fx, fold_lo[0], fold_hi[0])
-            for dj in range(4):
-                fj = 2 * ijk[1] + dj - 1
-                if fj >= 0 and fj < fy:
-                    wj = _fold_weight(dj - 1, fj, fy, fold_lo[1], fold_hi[1])
-                    base = (fi * fy + fj) * fz
-                    for dk in range(4):
-                        fk = 2 * ijk[2] + dk - 1
-                        if fk >= 0 and fk < fz:
-                            wk = _fold_weight(dk - 1, fk, fz, fold_lo[2], fold_hi[2])
-                            s += wi * wj * wk * r_f[base + fk]
-    b_c[c] = 0.125 * s
-
-
-@wp.func
-def _prolong_axis(f: int, nc: int, side: int, fold_lo: float, fold_hi: float) -> wp.vec2:
-    """(coarse index, weight) of slot ``side`` (0: parent, 1: the other neighbour) of fine cell f
-    along one axis. A neighbour beyond a domain face is a ghost: folded onto the parent with
-    the ghost's sign (+1 wall: mirror, -1 open: odd mirror about the Dirichlet face); weight 0
-    if out of range otherwise."""
-    p = f // 2
-    if side == 0:
-        return wp.vec2(float(p), 0.75)
-    o = p + 2 * (f - 2 * p) - 1  # p-1 for even f, p+1 for odd f
-    if o < 0:
-        return wp.vec2(float(p), 0.25 * fold_lo)
-    if o >= nc:
-        return wp.vec2(float(p), 0.25 * fold_hi)
-    return wp.vec2(float(o), 0.25)
+    _restrict_cell(r_f, 0, diag_c, b_c, 0, wp.tid(), fx, fy, fz, cy, cz, sh_c, fold_lo, fold_hi)
 
 
 @wp.kernel
@@ -878,18 +924,122 @@ def prolong_add(
     cell centres (weights 3/4 for the parent, 1/4 for the other side, per axis). x_c is zero on
     inactive coarse cells; ghost coarse cells beyond a domain face are folded back (see
     ``_prolong_axis``)."""
-    c = wp.tid()
-    if diag_f[c] == wp.uint8(0):
-        return
-    ijk = _decode_fast(c, fy, fz, sh_f)
-    s = float(0.0)
-    for a in range(2):
-        ai = _prolong_axis(ijk[0], cx, a, fold_lo[0], fold_hi[0])
-        ci = int(ai[0])
-        for bb in range(2):
-            aj = _prolong_axis(ijk[1], cy, bb, fold_lo[1], fold_hi[1])
-            base = (ci * cy + int(aj[0])) * cz
-            for g in range(2):
-                ak = _prolong_axis(ijk[2], cz, g, fold_lo[2], fold_hi[2])
-                s += ai[1] * aj[1] * ak[1] * x_c[base + int(ak[0])]
-    x_f[c] = x_f[c] + s
+    _prolong_cell(x_c, 0, diag_f, x_f, 0, wp.tid(), fy, fz, sh_f, cx, cy, cz, fold_lo, fold_hi)
+
+
+# ------------------------------------------------------------------------------------------------
+# the small levels of the V-cycle in one launch
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+__syncthreads();
+#endif
+""")
+def _block_sync(): ...
+
+
+# columns of the ``meta`` table of vcycle_small, one row per level
+M_OFFSET = wp.constant(0)
+M_NX = wp.constant(1)
+M_NY = wp.constant(2)
+M_NZ = wp.constant(3)
+M_HALF_NZ = wp.constant(4)
+M_SH0 = wp.constant(5)
+M_SH1 = wp.constant(6)
+M_SH2 = wp.constant(7)
+META_COLUMNS = 8
+
+
+@wp.func
+def _smooth_half_all(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                     meta: wp.array2d(dtype=int), h2s: wp.array(dtype=float), lvl: int, colour: int,
+                     lane: int, bd: int):
+    """One half sweep of level ``lvl`` shared out over the block's threads, then a block barrier."""
+    o = meta[lvl, M_OFFSET]
+    nx = meta[lvl, M_NX]
+    ny = meta[lvl, M_NY]
+    nz = meta[lvl, M_NZ]
+    hz = meta[lvl, M_HALF_NZ]
+    sh = wp.vec3i(meta[lvl, M_SH0], meta[lvl, M_SH1], meta[lvl, M_SH2])
+    for t in range(lane, nx * ny * hz, bd):
+        _smooth_colour_cell(x, b, diag, o, t, nx, ny, nz, hz, sh, h2s[lvl], colour)
+    _block_sync()
+
+
+@wp.kernel
+def vcycle_small(
+    x: wp.array(dtype=float),
+    b: wp.array(dtype=float),
+    r: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
+    meta: wp.array2d(dtype=int),
+    h2s: wp.array(dtype=float),
+    levels: int,
+    sweeps: int,
+    coarse_pairs: int,
+    fold_lo: wp.vec3,
+    fold_hi: wp.vec3,
+):
+    """The V-cycle below (and including) a level of a few thousand cells, in one block: the
+    same operations in the same order as the per-level launches of ``PressureSolver._vcycle``
+    (pre-smoothing, residual, restriction down to the coarsest level, its symmetric sweeps, then
+    prolongation and post-smoothing back up), each shared out over the block's threads and
+    followed by a block barrier. x, b, r and diag hold the ``levels`` levels one after another
+    (``meta``: offset and shape of each, finest first; ``h2s``: h^2 of each [m^2]); b of the first
+    must be set. On a GPU this is one launch instead of about ten per level, each of which would
+    cost more than the work it does; on the CPU the block is one lane doing it all in order."""
+    blk, lane = wp.tid()
+    bd = wp.block_dim()
+    last = levels - 1
+    for lvl in range(last):
+        o = meta[lvl, M_OFFSET]
+        nx = meta[lvl, M_NX]
+        ny = meta[lvl, M_NY]
+        nz = meta[lvl, M_NZ]
+        sh = wp.vec3i(meta[lvl, M_SH0], meta[lvl, M_SH1], meta[lvl, M_SH2])
+        h2 = h2s[lvl]
+        for c in range(lane, nx * ny * nz, bd):
+            _smooth_first_cell(x, b, diag, o, c, nx, ny, nz, sh, h2)
+        _block_sync()
+        for _s in range(sweeps - 1):
+            _smooth_half_all(x, b, diag, meta, h2s, lvl, 0, lane, bd)
+            _smooth_half_all(x, b, diag, meta, h2s, lvl, 1, lane, bd)
+        for c in range(lane, nx * ny * nz, bd):
+            _residual_cell(x, b, diag, r, o, c, nx, ny, nz, sh, 1.0 / h2)
+        _block_sync()
+        oc = meta[lvl + 1, M_OFFSET]
+        cy = meta[lvl + 1, M_NY]
+        cz = meta[lvl + 1, M_NZ]
+        shc = wp.vec3i(meta[lvl + 1, M_SH0], meta[lvl + 1, M_SH1], meta[lvl + 1, M_SH2])
+        for c in range(lane, meta[lvl + 1, M_NX] * cy * cz, bd):
+            _restrict_cell(r, o, diag, b, oc, c, nx, ny, nz, cy, cz, shc, fold_lo, fold_hi)
+        _block_sync()
+    # coarsest level: symmetric Gauss-Seidel, forward (red, black) then backward (black, red)
+    o = meta[last, M_OFFSET]
+    nx = meta[last, M_NX]
+    ny = meta[last, M_NY]
+    nz = meta[last, M_NZ]
+    sh = wp.vec3i(meta[last, M_SH0], meta[last, M_SH1], meta[last, M_SH2])
+    for c in range(lane, nx * ny * nz, bd):
+        _smooth_first_cell(x, b, diag, o, c, nx, ny, nz, sh, h2s[last])
+    _block_sync()
+    for _s in range(coarse_pairs - 1):
+        _smooth_half_all(x, b, diag, meta, h2s, last, 0, lane, bd)
+        _smooth_half_all(x, b, diag, meta, h2s, last, 1, lane, bd)
+    for _s in range(coarse_pairs):
+        _smooth_half_all(x, b, diag, meta, h2s, last, 1, lane, bd)
+        _smooth_half_all(x, b, diag, meta, h2s, last, 0, lane, bd)
+    for up in range(last):
+        lvl = last - 1 - up
+        o = meta[lvl, M_OFFSET]
+        ny = meta[lvl, M_NY]
+        nz = meta[lvl, M_NZ]
+        sh = wp.vec3i(meta[lvl, M_SH0], meta[lvl, M_SH1], meta[lvl, M_SH2])
+        oc = meta[lvl + 1, M_OFFSET]
+        for c in range(lane, meta[lvl, M_NX] * ny * nz, bd):
+            _prolong_cell(x, oc, diag, x, o, c, ny, nz, sh, meta[lvl + 1, M_NX], meta[lvl + 1, M_NY],
+                          meta[lvl + 1, M_NZ], fold_lo, fold_hi)
+        _block_sync()
+        for _s in range(sweeps):
+            _smooth_half_all(x, b, diag, meta, h2s, lvl, 1, lane, bd)
+            _smooth_half_all(x, b, diag, meta, h2s, lvl, 0, lane, bd)

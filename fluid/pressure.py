@@ -78,6 +78,12 @@ COARSEST_MAX_CELLS = 4
 POLISH_SWEEPS = 2
 """Sweeps of the rounding polish run when the CG loop ends above the tolerance."""
 
+SMALL_LEVEL_CELLS = 4096
+"""Levels of at most this many cells (16^3), from the first such level below the finest down to
+the coarsest, run as one launch of one block (``kernels_pressure.vcycle_small``) instead of
+about ten launches per level: on a GPU a launch costs several microseconds, more than the work
+of such a level."""
+
 
 def grid_shifts(shape) -> wp.vec3i:
     """(log2 nz, log2 ny, log2 ceil(nz/2)) when ny and nz are powers of two (the stencil kernels
@@ -126,6 +132,9 @@ class PressureSolver:
         coarse_sweeps: Symmetric sweep pairs on the coarsest level (at most 4^3 cells). Two give
             the iteration counts of eight on open, walled and mixed boxes with solids (64^3, 128^3),
             and each pair is four launches of a kernel too small to fill a GPU.
+        small_level_cells: Levels below the finest with at most this many cells run in one
+            launch (``SMALL_LEVEL_CELLS``); 0 launches every operation of every level on its own.
+            Both give the same z = M^-1 r.
 
     Units: with ``rhs`` in [Pa/m^2] (e.g. -(rho/dt) div u*) the pressure comes out in [Pa]; the
     solver itself only assumes that ``dx`` is in [m].
@@ -148,6 +157,7 @@ class PressureSolver:
         *,
         smoothing_sweeps: int = 2,
         coarse_sweeps: int = 2,
+        small_level_cells: int = SMALL_LEVEL_CELLS,
     ):
         shape = tuple(shape)
         if len(shape) != 3 or not all(isinstance(n, numbers.Integral) and n >= 1 for n in shape):
@@ -173,6 +183,8 @@ class PressureSolver:
             raise ValueError(f"smoothing_sweeps must be an integer >= 1, got {smoothing_sweeps!r}")
         if not isinstance(coarse_sweeps, numbers.Integral) or coarse_sweeps < 1:
             raise ValueError(f"coarse_sweeps must be an integer >= 1, got {coarse_sweeps!r}")
+        if not isinstance(small_level_cells, numbers.Integral) or small_level_cells < 0:
+            raise ValueError(f"small_level_cells must be an integer >= 0, got {small_level_cells!r}")
 
         self.shape = shape
         """Grid size (nx, ny, nz) [cells]."""
@@ -221,18 +233,44 @@ class PressureSolver:
         shapes = [shape]
         while max(shapes[-1]) > COARSEST_MAX_CELLS:
             shapes.append(tuple((m + 1) // 2 for m in shapes[-1]))
+        counts = [s[0] * s[1] * s[2] for s in shapes]
+        # the small levels (one launch, ``vcycle_small``): the first level below the finest with at
+        # most small_level_cells cells, and all below it; their arrays are slices of shared buffers
+        small = next((lvl for lvl in range(1, len(shapes)) if counts[lvl] <= small_level_cells), None)
+        self.small_level = small
+        """Index of the first level of the one-launch V-cycle tail, or None (every level launched)."""
+        if small is not None:
+            offsets = [0]
+            for m in counts[small:]:
+                offsets.append(offsets[-1] + m)
+            total = offsets[-1]
+            bufs = {k: wp.zeros(total, dtype=float, device=dev) for k in ("x", "b", "tmp", "mask")}
+            bufs["diag"] = wp.zeros(total, dtype=wp.uint8, device=dev)
+            self._small_bufs = bufs
+            meta = []
+            for lvl in range(small, len(shapes)):
+                sh = grid_shifts(shapes[lvl])
+                meta.append([offsets[lvl - small], *shapes[lvl], (shapes[lvl][2] + 1) // 2, sh[0], sh[1], sh[2]])
+            self._small_meta = wp.array(meta, dtype=wp.int32, device=dev)
+            self._small_h2 = wp.array([(self.dx * 2.0**lvl) ** 2 for lvl in range(small, len(shapes))],
+                                      dtype=float, device=dev)
         self.levels: list[_Level] = []
         """The multigrid hierarchy, finest first."""
         for lvl, s in enumerate(shapes):
-            m = s[0] * s[1] * s[2]
-            if lvl == 0:
-                x, rhs = self._z, self._r
+            m = counts[lvl]
+            if small is not None and lvl >= small:
+                o = offsets[lvl - small]
+                view = {k: a[o:o + m] for k, a in bufs.items()}
+                x, rhs, tmp, mask, diag = view["x"], view["b"], view["tmp"], view["mask"], view["diag"]
             else:
-                x = wp.zeros(m, dtype=float, device=dev)
-                rhs = wp.zeros(m, dtype=float, device=dev)
-            tmp = wp.zeros(m, dtype=float, device=dev) if lvl < len(shapes) - 1 else None
-            mask = wp.zeros(m, dtype=float, device=dev)
-            diag = wp.zeros(m, dtype=wp.uint8, device=dev)
+                if lvl == 0:
+                    x, rhs = self._z, self._r
+                else:
+                    x = wp.zeros(m, dtype=float, device=dev)
+                    rhs = wp.zeros(m, dtype=float, device=dev)
+                tmp = wp.zeros(m, dtype=float, device=dev) if lvl < len(shapes) - 1 else None
+                mask = wp.zeros(m, dtype=float, device=dev)
+                diag = wp.zeros(m, dtype=wp.uint8, device=dev)
             self.levels.append(_Level(s, self.dx * 2.0**lvl, mask, diag, x, rhs, tmp, grid_shifts(s)))
 
     # ------------------------------------------------------------------------------------------
@@ -443,51 +481,71 @@ class PressureSolver:
     def _vcycle(self) -> None:
         """z = M^-1 r by one V-cycle from a zero guess on every level (reads self._r, writes
         self._z). Pre-smoothing sweeps red then black, post-smoothing black then red, so the
-        cycle is symmetric."""
-        dev = self.device
+        cycle is symmetric. The small levels (``small_level``) run in one launch."""
         levels = self.levels
         last = len(levels) - 1
-        for lvl in range(last):
-            lev = levels[lvl]
+        bottom = last if self.small_level is None else self.small_level
+        for lvl in range(bottom):
+            self._pre_smooth_restrict(lvl)
+        if self.small_level is None:
+            lev = levels[last]
+            # coarsest level: symmetric Gauss-Seidel, forward (red, black) then backward (black, red)
             self._smooth_first(lev)
-            for _ in range(self.smoothing_sweeps - 1):
+            for _ in range(self.coarse_sweeps - 1):
                 self._smooth(lev, 0)
                 self._smooth(lev, 1)
-            nx, ny, nz = lev.shape
-            wp.launch(
-                K.residual,
-                dim=lev.count,
-                inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, lev.shifts, 1.0 / (lev.h * lev.h)],
-                device=dev,
-            )
-            coarse = levels[lvl + 1]
-            wp.launch(
-                K.restrict_residual,
-                dim=coarse.count,
-                inputs=[lev.tmp, coarse.diag, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2], coarse.shifts,
+            for _ in range(self.coarse_sweeps):
+                self._smooth(lev, 1)
+                self._smooth(lev, 0)
+        else:
+            bufs = self._small_bufs
+            wp.launch_tiled(
+                K.vcycle_small,
+                dim=[1],
+                inputs=[bufs["x"], bufs["b"], bufs["tmp"], bufs["diag"], self._small_meta, self._small_h2,
+                        len(levels) - bottom, self.smoothing_sweeps, self.coarse_sweeps,
                         self._fold_lo, self._fold_hi],
-                device=dev,
+                block_dim=BLOCK_DIM,
+                device=self.device,
             )
-        # coarsest level: symmetric Gauss-Seidel, forward (red, black) then backward (black, red)
-        lev = levels[last]
+        for lvl in range(bottom - 1, -1, -1):
+            self._prolong_post_smooth(lvl)
+
+    def _pre_smooth_restrict(self, lvl: int) -> None:
+        """Pre-smoothing of level ``lvl``, its residual, restricted to the rhs of level lvl + 1."""
+        lev = self.levels[lvl]
         self._smooth_first(lev)
-        for _ in range(self.coarse_sweeps - 1):
+        for _ in range(self.smoothing_sweeps - 1):
             self._smooth(lev, 0)
             self._smooth(lev, 1)
-        for _ in range(self.coarse_sweeps):
+        nx, ny, nz = lev.shape
+        wp.launch(
+            K.residual,
+            dim=lev.count,
+            inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, lev.shifts, 1.0 / (lev.h * lev.h)],
+            device=self.device,
+        )
+        coarse = self.levels[lvl + 1]
+        wp.launch(
+            K.restrict_residual,
+            dim=coarse.count,
+            inputs=[lev.tmp, coarse.diag, coarse.b, nx, ny, nz, coarse.shape[1], coarse.shape[2], coarse.shifts,
+                    self._fold_lo, self._fold_hi],
+            device=self.device,
+        )
+
+    def _prolong_post_smooth(self, lvl: int) -> None:
+        """Level ``lvl`` += the prolonged correction of level lvl + 1, then post-smoothing."""
+        lev = self.levels[lvl]
+        coarse = self.levels[lvl + 1]
+        cx, cy, cz = coarse.shape
+        wp.launch(
+            K.prolong_add,
+            dim=lev.count,
+            inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], lev.shifts, cx, cy, cz,
+                    self._fold_lo, self._fold_hi],
+            device=self.device,
+        )
+        for _ in range(self.smoothing_sweeps):
             self._smooth(lev, 1)
             self._smooth(lev, 0)
-        for lvl in range(last - 1, -1, -1):
-            lev = levels[lvl]
-            coarse = levels[lvl + 1]
-            cx, cy, cz = coarse.shape
-            wp.launch(
-                K.prolong_add,
-                dim=lev.count,
-                inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], lev.shifts, cx, cy, cz,
-                        self._fold_lo, self._fold_hi],
-                device=dev,
-            )
-            for _ in range(self.smoothing_sweeps):
-                self._smooth(lev, 1)
-                self._smooth(lev, 0)

@@ -330,6 +330,34 @@ def test_preconditioner_symmetric_positive(device, boundary):
     assert np.linalg.eigvalsh(0.5 * (mf + mf.T)).min() > 0.0
 
 
+@pytest.mark.parametrize("shape,boundary", [((32, 32, 32), MIXED), ((37, 20, 29), CLOSED), ((5, 6, 4), MIXED)],
+                         ids=["cube-mixed", "odd-closed", "coarsest-only"])
+def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boundary):
+    """The V-cycle's small levels run as one block (kernels_pressure.vcycle_small) give exactly
+    the z of the per-level launches, and a solve the same iterations and pressure."""
+    solid = obstacle(shape)
+    rng = np.random.default_rng(5)
+    r = rng.standard_normal(shape).astype(np.float32) * (solid <= 0.5)
+    s = wp.array(solid, dtype=float, device=device)
+    out = []
+    for cells in (4096, 0):
+        ps = PressureSolver(shape, 0.01, boundary, device=device, small_level_cells=cells)
+        assert (ps.small_level is None) == (cells == 0)
+        z = wp.zeros(shape, dtype=float, device=device)
+        ps.apply_preconditioner(wp.array(r, dtype=float, device=device), z, s)
+        p = wp.zeros(shape, dtype=float, device=device)
+        ps.solve(wp.array(r, dtype=float, device=device), s, p)
+        out.append((z.numpy(), ps.stats()["iterations"], p.numpy()))
+    assert np.abs(out[0][0]).max() > 0.0
+    assert out[0][1] == out[1][1]
+    if wp.get_device(device).is_cpu:  # the same arithmetic in the same order
+        np.testing.assert_array_equal(out[0][0], out[1][0])
+        np.testing.assert_array_equal(out[0][2], out[1][2])
+    else:  # CUDA may contract a multiply-add differently where a function is inlined
+        for a, b in ((out[0][0], out[1][0]), (out[0][2], out[1][2])):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max())
+
+
 def test_analytic_dirichlet_mode(device):
     """A p = -laplacian p with ghost pressure 0 one cell beyond an open face, i.e. p = 0 at
     x = -dx/2 and x = L + dx/2 (L' = L + dx). With open x faces and walls elsewhere,
@@ -357,6 +385,7 @@ def test_invalid_parameters():
         ({"shape": (4, 0, 4)}, "shape"),
         ({"tolerance": 0.0}, "tolerance"),
         ({"max_iterations": 0}, "max_iterations"),
+        ({"small_level_cells": -1}, "small_level_cells"),
         ({"boundary": dict(MIXED, x_min="periodic")}, "x_min"),
         ({"boundary": {"x_min": "open"}}, "boundary"),
     ):

@@ -1,0 +1,365 @@
+"""Times alternative forms of firesim's heaviest kernels on the arrays of a running scene, so a
+kernel change is chosen by measurement (docs/performance.md). Not part of the package.
+
+    PYTHONPATH=$PWD python scripts/kernel_variants.py --device cuda --res 128,256 --json out.json
+
+For each resolution it builds the benchmark's coupled match scene (sim/bench.py), runs a few
+substeps, then times on the scene's own arrays, in one process and on one device:
+
+* the cell advection (MacCormack, four fields): the solver's two fused kernels as they are, the
+  same kernels compiled with a register cap (``cuda_max_registers``), and a split form (one trace
+  kernel storing the departure and forward points, then one single-field kernel per field and pass);
+* the face advection (semi-Lagrangian, one component) as it is and with register caps;
+* the solver's true-residual reduction (``residual_norm``) and ``matvec_dot`` as they are, with
+  register caps, and in a branch-free form (every load issued before the activity test).
+
+GPU time per launch comes from Warp's CUDA activity timing (medians over the launches), so launch
+gaps are not counted. On the CPU only the outputs are compared (every variant must agree with the
+solver's kernel), which is also the dry run of this script.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+
+os.environ.setdefault("WARP_CACHE_PATH", os.path.expanduser("~/.cache/firesim/warp"))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numpy as np  # noqa: E402
+import warp as wp  # noqa: E402
+
+wp.config.log_level = wp.LOG_ERROR
+
+import fluid.kernels as K  # noqa: E402
+import fluid.kernels_pressure as KP  # noqa: E402
+from fluid.kernels import decode, ghost_index, sample_velocity  # noqa: E402
+from fluid.kernels_pressure import S_RACC, _decode_fast, _nsum, _nsum64  # noqa: E402
+from fluid.reduce import BLOCK_DIM, block_sum, grid_stride  # noqa: E402
+
+
+# ------------------------------------------------------------------------------------------------
+# the split advection: one field per pass
+
+@wp.func
+def stencil1(a: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), p: wp.vec3,
+             open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float, fallback: float) -> wp.vec3:
+    """``fluid.kernels.stencil4`` for one field: (value, min, max)."""
+    nx = a.shape[0]
+    ny = a.shape[1]
+    nz = a.shape[2]
+    gx = wp.clamp(p[0] - 0.5, -1.0, float(nx))
+    gy = wp.clamp(p[1] - 0.5, -1.0, float(ny))
+    gz = wp.clamp(p[2] - 0.5, -1.0, float(nz))
+    i0 = int(wp.floor(gx))
+    j0 = int(wp.floor(gy))
+    k0 = int(wp.floor(gz))
+    fx = gx - float(i0)
+    fy = gy - float(j0)
+    fz = gz - float(k0)
+    acc = float(0.0)
+    wsum = float(0.0)
+    lo = float(1.0e30)
+    hi = float(-1.0e30)
+    for corner in range(8):
+        di = corner & 1
+        dj = (corner >> 1) & 1
+        dk = (corner >> 2) & 1
+        wx = wp.where(di == 1, fx, 1.0 - fx)
+        wy = wp.where(dj == 1, fy, 1.0 - fy)
+        wz = wp.where(dk == 1, fz, 1.0 - fz)
+        wgt = wx * wy * wz
+        ci = ghost_index(i0 + di, nx, open_lo[0], open_hi[0])
+        cj = ghost_index(j0 + dj, ny, open_lo[1], open_hi[1])
+        ck = ghost_index(k0 + dk, nz, open_lo[2], open_hi[2])
+        ghost = ci < 0 or cj < 0 or ck < 0
+        li = wp.max(ci, 0)
+        lj = wp.max(cj, 0)
+        lk = wp.max(ck, 0)
+        fluid = solid[li, lj, lk] <= 0.5
+        sample = wp.where(ghost, ambient, a[li, lj, lk])
+        if wgt > 0.0 and (ghost or fluid):
+            acc += wgt * sample
+            wsum += wgt
+            lo = wp.min(lo, sample)
+            hi = wp.max(hi, sample)
+    if wsum > 1.0e-6:
+        return wp.vec3(acc / wsum, lo, hi)
+    return wp.vec3(fallback, fallback, fallback)
+
+
+@wp.kernel
+def advect1_sl(a: wp.array3d(dtype=float), o: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3),
+               solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float):
+    tid = wp.tid()
+    c = decode(tid, a.shape[1], a.shape[2])
+    own = a[c[0], c[1], c[2]]
+    val = own
+    if solid[c[0], c[1], c[2]] <= 0.5:
+        val = stencil1(a, solid, dep[c[0], c[1], c[2]], open_lo, open_hi, ambient, own)[0]
+    o[c[0], c[1], c[2]] = val
+
+
+@wp.kernel
+def advect1_mc2(a: wp.array3d(dtype=float), h: wp.array3d(dtype=float), o: wp.array3d(dtype=float),
+                dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3), solid: wp.array3d(dtype=float),
+                open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float):
+    tid = wp.tid()
+    c = decode(tid, a.shape[1], a.shape[2])
+    i = c[0]
+    j = c[1]
+    k = c[2]
+    own = a[i, j, k]
+    res = own
+    if solid[i, j, k] <= 0.5:
+        hat = h[i, j, k]
+        bar = stencil1(h, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)[0]
+        s = stencil1(a, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
+        res = wp.min(wp.max(hat + 0.5 * (own - bar), s[1]), s[2])
+    o[i, j, k] = res
+
+
+# ------------------------------------------------------------------------------------------------
+# branch-free reductions
+
+@wp.func
+def _nsum_bf(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> float:
+    si = ny * nz
+    a = x[wp.where(i > 0, c - si, c)]
+    b = x[wp.where(i < nx - 1, c + si, c)]
+    d = x[wp.where(j > 0, c - nz, c)]
+    e = x[wp.where(j < ny - 1, c + nz, c)]
+    f = x[wp.where(k > 0, c - 1, c)]
+    g = x[wp.where(k < nz - 1, c + 1, c)]
+    return (wp.where(i > 0, a, 0.0) + wp.where(i < nx - 1, b, 0.0) + wp.where(j > 0, d, 0.0)
+            + wp.where(j < ny - 1, e, 0.0) + wp.where(k > 0, f, 0.0) + wp.where(k < nz - 1, g, 0.0))
+
+
+@wp.func
+def _nsum_bf64(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> wp.float64:
+    si = ny * nz
+    z = wp.float64(0.0)
+    a = wp.float64(x[wp.where(i > 0, c - si, c)])
+    b = wp.float64(x[wp.where(i < nx - 1, c + si, c)])
+    d = wp.float64(x[wp.where(j > 0, c - nz, c)])
+    e = wp.float64(x[wp.where(j < ny - 1, c + nz, c)])
+    f = wp.float64(x[wp.where(k > 0, c - 1, c)])
+    g = wp.float64(x[wp.where(k < nz - 1, c + 1, c)])
+    return (((((wp.where(i > 0, a, z) + wp.where(i < nx - 1, b, z)) + wp.where(j > 0, d, z))
+              + wp.where(j < ny - 1, e, z)) + wp.where(k > 0, f, z)) + wp.where(k < nz - 1, g, z))
+
+
+@wp.kernel
+def residual_norm_bf(x: wp.array(dtype=float), xlo: wp.array(dtype=float), b: wp.array(dtype=float),
+                     diag: wp.array(dtype=wp.uint8), r: wp.array(dtype=float), nx: int, ny: int, nz: int,
+                     sh: wp.vec3i, inv_h2: wp.float64, scalars: wp.array(dtype=wp.float64), slot: int,
+                     store: int, n: int, blocks: int):
+    """``residual_norm`` with every load issued before the activity test."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    inv_h2_32 = wp.float32(inv_h2)
+    acc = wp.float64(0.0)
+    acc_c = wp.float64(0.0)
+    for c in range(gs[0], n, gs[1]):
+        ijk = _decode_fast(c, ny, nz, sh)
+        dc = float(diag[c])
+        s = _nsum_bf64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
+        sl = _nsum_bf(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
+        d64 = wp.float64(dc)
+        v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - s)
+        w = v - wp.float64(inv_h2_32 * (dc * xlo[c] - sl))
+        on = dc > 0.0
+        v = wp.where(on, v, wp.float64(0.0))
+        w = wp.where(on, w, wp.float64(0.0))
+        if store == 1:
+            r[c] = wp.float32(w)
+        elif store == 2:
+            r[c] = wp.float32(v)
+        acc += v * v
+        acc_c += w * w
+    block_sum(scalars, slot, acc)
+    block_sum(scalars, S_RACC, acc_c)
+
+
+@wp.kernel
+def matvec_dot_bf(d: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), nx: int, ny: int, nz: int,
+                  sh: wp.vec3i, inv_h2: float, scalars: wp.array(dtype=wp.float64), n: int, blocks: int):
+    """``matvec_dot`` with every load issued before the activity test."""
+    blk, lane = wp.tid()
+    gs = grid_stride(blk, lane, blocks)
+    acc = wp.float64(0.0)
+    for c in range(gs[0], n, gs[1]):
+        ijk = _decode_fast(c, ny, nz, sh)
+        dc = float(diag[c])
+        dd = d[c]
+        v = inv_h2 * (dc * dd - _nsum_bf(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
+        acc += wp.where(dc > 0.0, wp.float64(v) * wp.float64(dd), wp.float64(0.0))
+    block_sum(scalars, KP.S_DQ, acc)
+
+
+# keep the unused-import checker quiet about names only the kernels use
+_ = (_nsum, _nsum64, sample_velocity)
+
+
+# ------------------------------------------------------------------------------------------------
+
+def capped(kernel, regs):
+    """``kernel`` recompiled with at most ``regs`` registers a thread (CUDA; ignored on the CPU)."""
+    if regs is None:
+        return kernel
+    return wp.kernel(kernel.func, cuda_max_registers=regs, module="unique")
+
+
+def gpu_ms(fn, device, count):
+    """Median GPU time [ms] per launch of each kernel ``fn`` launches, over ``count`` calls
+    (CUDA activity timing); {} on the CPU."""
+    fn()
+    wp.synchronize_device(device)
+    if wp.get_device(device).is_cpu:
+        return {}
+    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+    for _ in range(count):
+        fn()
+    res = wp.timing_end()
+    per = {}
+    for r in res:
+        per.setdefault(r.name.split("_cuda_kernel")[0], []).append(r.elapsed)
+    # per call: the sum over the kernels of (median launch time x launches per call)
+    return {"total_ms": sum(statistics.median(v) * len(v) / count for v in per.values()),
+            "kernels": {k: {"median_ms": statistics.median(v), "launches": len(v) / count} for k, v in per.items()}}
+
+
+def run(res, device, count, log):
+    from sim.bench import match_scene
+    from sim.simulation import Simulation
+
+    from sim.bench import U_REF
+
+    scene = match_scene(res, device)
+    sim = Simulation(scene, device=device, capture=False)
+    dt = min(scene.frame_dt, sim.grid.dx / U_REF)  # the benchmark's substep
+    for _ in range(3):
+        sim.substep(dt)
+    wp.synchronize_device(device)
+    f = sim.fluid
+    adv = f._advector
+    dtdx = dt / f.grid.dx
+    ins = (f.temperature, f.fuel, f.density, f.flame)
+    amb4 = (f.ambient_temperature, 0.0, 0.0, 0.0)
+    lo, hi = adv.open_lo, adv.open_hi
+    shape = f.grid.shape
+    n = shape[0] * shape[1] * shape[2]
+    z3 = lambda: wp.zeros(shape, dtype=float, device=device)  # noqa: E731
+    hat = [z3() for _ in range(4)]
+    out = [z3() for _ in range(4)]
+    dep = wp.zeros(shape, dtype=wp.vec3, device=device)
+    fwd = wp.zeros(shape, dtype=wp.vec3, device=device)
+    u, v, w = f.u, f.v, f.w
+    rec = {"res": res, "cells": n, "variants": {}}
+
+    def fused(kt, km):
+        def go():
+            wp.launch(kt, n, [u, v, w, *ins, *hat, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1], device=device)
+            wp.launch(km, n, [*ins, *hat, *out, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
+                      device=device)
+        return go
+
+    def split():
+        wp.launch(K.trace_kernel, n, [u, v, w, dep, fwd, wp.vec3(0.5), dtdx, 1], device=device)
+        for q in range(4):
+            wp.launch(advect1_sl, n, [ins[q], hat[q], dep, f.solid, lo, hi, float(amb4[q])], device=device)
+        for q in range(4):
+            wp.launch(advect1_mc2, n, [ins[q], hat[q], out[q], dep, fwd, f.solid, lo, hi, float(amb4[q])],
+                      device=device)
+
+    reference = None
+    for name, fn in [("cells fused", fused(K.advect_cells_traced, K.advect_cells_mc2)),
+                     *[(f"cells fused regs {r}", fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
+                       for r in (64, 96, 128)],
+                     ("cells split", split)]:
+        t = gpu_ms(fn, device, count)
+        res_out = np.stack([o.numpy() for o in out])
+        if reference is None:
+            reference = res_out.copy()
+        t["max_abs_diff"] = float(np.max(np.abs(res_out - reference)))
+        rec["variants"][name] = t
+        log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms  (diff {t['max_abs_diff']:.3g})")
+
+    fout = wp.zeros_like(u)
+    for r in (None, 64, 96):
+        kern = capped(K.advect_face_traced, r)
+        t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
+        rec["variants"][f"face u regs {r}"] = t
+        log(f"{res}^3 face u regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
+
+    ps = f.pressure_solver
+    lev = ps.levels[0]
+    x = wp.array(np.random.default_rng(1).standard_normal(n).astype(np.float32) * lev.mask.numpy(), device=device)
+    xlo = wp.array(np.random.default_rng(2).standard_normal(n).astype(np.float32) * 1e-7 * lev.mask.numpy(),
+                   device=device)
+    r_out = wp.zeros(n, dtype=float, device=device)
+    scal = wp.zeros(KP.SCALAR_COUNT, dtype=wp.float64, device=device)
+    nx, ny, nz = shape
+    blocks = ps._blocks
+    reference = None
+    for name, kern, nb in [("residual_norm", KP.residual_norm, blocks),
+                           ("residual_norm regs 32", capped(KP.residual_norm, 32), blocks),
+                           ("residual_norm regs 40", capped(KP.residual_norm, 40), blocks),
+                           ("residual_norm blocks x4", KP.residual_norm, blocks * 4),
+                           ("residual_norm branch-free", residual_norm_bf, blocks),
+                           ("residual_norm branch-free blocks x4", residual_norm_bf, blocks * 4)]:
+        def go(kern=kern, nb=nb):
+            scal.zero_()
+            wp.launch_tiled(kern, dim=[nb], inputs=[x, xlo, ps._b, lev.diag, r_out, nx, ny, nz, lev.shifts,
+                                                    ps._inv_h2_64, scal, KP.S_RNORM, 1, n, nb],
+                            block_dim=BLOCK_DIM, device=device)
+        t = gpu_ms(go, device, count)
+        got = (scal.numpy()[[KP.S_RNORM, KP.S_RACC]].copy(), r_out.numpy().copy())
+        if reference is None:
+            reference = got
+        t["rel_diff_norms"] = float(np.max(np.abs(got[0] - reference[0]) / np.maximum(np.abs(reference[0]), 1e-300)))
+        t["max_abs_diff_r"] = float(np.max(np.abs(got[1] - reference[1])))
+        rec["variants"][name] = t
+        log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (norm rel diff {t['rel_diff_norms']:.2g},"
+            f" r diff {t['max_abs_diff_r']:.2g})")
+    reference = None
+    for name, kern, nb in [("matvec_dot", KP.matvec_dot, blocks),
+                           ("matvec_dot regs 32", capped(KP.matvec_dot, 32), blocks),
+                           ("matvec_dot branch-free", matvec_dot_bf, blocks),
+                           ("matvec_dot branch-free blocks x4", matvec_dot_bf, blocks * 4)]:
+        def go(kern=kern, nb=nb):
+            scal.zero_()
+            wp.launch_tiled(kern, dim=[nb], inputs=[x, lev.diag, nx, ny, nz, lev.shifts, 1.0 / ps.dx ** 2, scal, n, nb],
+                            block_dim=BLOCK_DIM, device=device)
+        t = gpu_ms(go, device, count)
+        got = scal.numpy()[KP.S_DQ]
+        if reference is None:
+            reference = got
+        t["rel_diff"] = float(abs(got - reference) / max(abs(reference), 1e-300))
+        rec["variants"][name] = t
+        log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (rel diff {t['rel_diff']:.2g})")
+    return rec
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="cuda")
+    ap.add_argument("--res", default="128,256")
+    ap.add_argument("--count", type=int, default=20)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    wp.init()
+    dev = wp.get_device(a.device)
+    out = {"device": dev.name, "warp": wp.__version__, "runs": []}
+    for r in [int(s) for s in a.res.split(",")]:
+        out["runs"].append(run(r, a.device, a.count, lambda m: print(m, flush=True)))
+        if a.json:
+            with open(a.json, "w") as fh:
+                json.dump(out, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
