@@ -664,13 +664,12 @@ def polish_colour(
 
 
 @wp.func
-def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int, h2: float) -> float:
-    """The value the first red half sweep gives red cell n: h^2 b / n_c, 0 if inactive."""
+def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int, on: bool, h2: float) -> float:
+    """The value the first red half sweep gives red cell n: h^2 b / n_c, 0 if inactive or if
+    ``on`` is false (n outside the grid: cell n is then any valid cell, loaded and dropped)."""
     dn = float(diag[n])
-    v = float(0.0)
-    if dn > 0.0:
-        v = h2 * b[n] / dn
-    return v
+    v = h2 * b[n] / wp.max(dn, 1.0)
+    return wp.where(on and dn > 0.0, v, 0.0)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -681,34 +680,26 @@ def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int,
 @wp.func
 def _smooth_first_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
                        o: int, c: int, nx: int, ny: int, nz: int, sh: wp.vec3i, h2: float):
-    """``smooth_first`` at cell c of the level at offset o."""
+    """``smooth_first`` at cell c of the level at offset o. Branch-free: red and black cells sit
+    side by side in a warp, so both sides are computed and one selected, every load issued at
+    once (see residual_norm)."""
     g = o + c
-    v = float(0.0)
+    ijk = _decode_fast(c, ny, nz, sh)
+    i = ijk[0]
+    j = ijk[1]
+    k = ijk[2]
+    si = ny * nz
     dc = float(diag[g])
-    if dc > 0.0:
-        ijk = _decode_fast(c, ny, nz, sh)
-        i = ijk[0]
-        j = ijk[1]
-        k = ijk[2]
-        if ((i + j + k) & 1) == 0:
-            v = h2 * b[g] / dc
-        else:
-            si = ny * nz
-            s = float(0.0)
-            if i > 0:
-                s += _first_red(b, diag, g - si, h2)
-            if i < nx - 1:
-                s += _first_red(b, diag, g + si, h2)
-            if j > 0:
-                s += _first_red(b, diag, g - nz, h2)
-            if j < ny - 1:
-                s += _first_red(b, diag, g + nz, h2)
-            if k > 0:
-                s += _first_red(b, diag, g - 1, h2)
-            if k < nz - 1:
-                s += _first_red(b, diag, g + 1, h2)
-            v = (h2 * b[g] + s) / dc
-    x[g] = v
+    bc = h2 * b[g]
+    s = (((((_first_red(b, diag, wp.where(i > 0, g - si, g), i > 0, h2)
+             + _first_red(b, diag, wp.where(i < nx - 1, g + si, g), i < nx - 1, h2))
+            + _first_red(b, diag, wp.where(j > 0, g - nz, g), j > 0, h2))
+           + _first_red(b, diag, wp.where(j < ny - 1, g + nz, g), j < ny - 1, h2))
+          + _first_red(b, diag, wp.where(k > 0, g - 1, g), k > 0, h2))
+         + _first_red(b, diag, wp.where(k < nz - 1, g + 1, g), k < nz - 1, h2))
+    red = ((i + j + k) & 1) == 0
+    v = wp.where(red, bc, bc + s) / wp.max(dc, 1.0)
+    x[g] = wp.where(dc > 0.0, v, 0.0)
 
 
 @wp.func

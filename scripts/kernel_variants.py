@@ -11,7 +11,10 @@ substeps, then times on the scene's own arrays, in one process and on one device
   kernel storing the departure and forward points, then one single-field kernel per field and pass);
 * the face advection (semi-Lagrangian, one component) as it is and with register caps;
 * the solver's true-residual reduction (``residual_norm``) and ``matvec_dot`` as they are, with
-  register caps, and in a branch-free form (every load issued before the activity test).
+  register caps, and with four times the blocks.
+
+docs/bench/h100_variants_1.txt holds the first round (which chose the register cap of the cell
+advection and the loads-before-the-test form of the solver's stencils).
 
 GPU time per launch comes from Warp's CUDA activity timing (medians over the launches), so launch
 gaps are not counted. On the CPU only the outputs are compared (every variant must agree with the
@@ -36,8 +39,7 @@ wp.config.log_level = wp.LOG_ERROR
 import fluid.kernels as K  # noqa: E402
 import fluid.kernels_pressure as KP  # noqa: E402
 from fluid.kernels import decode, ghost_index, sample_velocity  # noqa: E402
-from fluid.kernels_pressure import S_RACC, _decode_fast, _nsum, _nsum64  # noqa: E402
-from fluid.reduce import BLOCK_DIM, block_sum, grid_stride  # noqa: E402
+from fluid.reduce import BLOCK_DIM  # noqa: E402
 
 
 # ------------------------------------------------------------------------------------------------
@@ -121,94 +123,18 @@ def advect1_mc2(a: wp.array3d(dtype=float), h: wp.array3d(dtype=float), o: wp.ar
     o[i, j, k] = res
 
 
-# ------------------------------------------------------------------------------------------------
-# branch-free reductions
-
-@wp.func
-def _nsum_bf(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> float:
-    si = ny * nz
-    a = x[wp.where(i > 0, c - si, c)]
-    b = x[wp.where(i < nx - 1, c + si, c)]
-    d = x[wp.where(j > 0, c - nz, c)]
-    e = x[wp.where(j < ny - 1, c + nz, c)]
-    f = x[wp.where(k > 0, c - 1, c)]
-    g = x[wp.where(k < nz - 1, c + 1, c)]
-    return (wp.where(i > 0, a, 0.0) + wp.where(i < nx - 1, b, 0.0) + wp.where(j > 0, d, 0.0)
-            + wp.where(j < ny - 1, e, 0.0) + wp.where(k > 0, f, 0.0) + wp.where(k < nz - 1, g, 0.0))
-
-
-@wp.func
-def _nsum_bf64(x: wp.array(dtype=float), c: int, i: int, j: int, k: int, nx: int, ny: int, nz: int) -> wp.float64:
-    si = ny * nz
-    z = wp.float64(0.0)
-    a = wp.float64(x[wp.where(i > 0, c - si, c)])
-    b = wp.float64(x[wp.where(i < nx - 1, c + si, c)])
-    d = wp.float64(x[wp.where(j > 0, c - nz, c)])
-    e = wp.float64(x[wp.where(j < ny - 1, c + nz, c)])
-    f = wp.float64(x[wp.where(k > 0, c - 1, c)])
-    g = wp.float64(x[wp.where(k < nz - 1, c + 1, c)])
-    return (((((wp.where(i > 0, a, z) + wp.where(i < nx - 1, b, z)) + wp.where(j > 0, d, z))
-              + wp.where(j < ny - 1, e, z)) + wp.where(k > 0, f, z)) + wp.where(k < nz - 1, g, z))
-
-
-@wp.kernel
-def residual_norm_bf(x: wp.array(dtype=float), xlo: wp.array(dtype=float), b: wp.array(dtype=float),
-                     diag: wp.array(dtype=wp.uint8), r: wp.array(dtype=float), nx: int, ny: int, nz: int,
-                     sh: wp.vec3i, inv_h2: wp.float64, scalars: wp.array(dtype=wp.float64), slot: int,
-                     store: int, n: int, blocks: int):
-    """``residual_norm`` with every load issued before the activity test."""
-    blk, lane = wp.tid()
-    gs = grid_stride(blk, lane, blocks)
-    inv_h2_32 = wp.float32(inv_h2)
-    acc = wp.float64(0.0)
-    acc_c = wp.float64(0.0)
-    for c in range(gs[0], n, gs[1]):
-        ijk = _decode_fast(c, ny, nz, sh)
-        dc = float(diag[c])
-        s = _nsum_bf64(x, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
-        sl = _nsum_bf(xlo, c, ijk[0], ijk[1], ijk[2], nx, ny, nz)
-        d64 = wp.float64(dc)
-        v = wp.float64(b[c]) - inv_h2 * (d64 * wp.float64(x[c]) - s)
-        w = v - wp.float64(inv_h2_32 * (dc * xlo[c] - sl))
-        on = dc > 0.0
-        v = wp.where(on, v, wp.float64(0.0))
-        w = wp.where(on, w, wp.float64(0.0))
-        if store == 1:
-            r[c] = wp.float32(w)
-        elif store == 2:
-            r[c] = wp.float32(v)
-        acc += v * v
-        acc_c += w * w
-    block_sum(scalars, slot, acc)
-    block_sum(scalars, S_RACC, acc_c)
-
-
-@wp.kernel
-def matvec_dot_bf(d: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), nx: int, ny: int, nz: int,
-                  sh: wp.vec3i, inv_h2: float, scalars: wp.array(dtype=wp.float64), n: int, blocks: int):
-    """``matvec_dot`` with every load issued before the activity test."""
-    blk, lane = wp.tid()
-    gs = grid_stride(blk, lane, blocks)
-    acc = wp.float64(0.0)
-    for c in range(gs[0], n, gs[1]):
-        ijk = _decode_fast(c, ny, nz, sh)
-        dc = float(diag[c])
-        dd = d[c]
-        v = inv_h2 * (dc * dd - _nsum_bf(d, c, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-        acc += wp.where(dc > 0.0, wp.float64(v) * wp.float64(dd), wp.float64(0.0))
-    block_sum(scalars, KP.S_DQ, acc)
-
-
-# keep the unused-import checker quiet about names only the kernels use
-_ = (_nsum, _nsum64, sample_velocity)
+_ = sample_velocity  # imported for the kernels' module scope
 
 
 # ------------------------------------------------------------------------------------------------
 
 def capped(kernel, regs):
-    """``kernel`` recompiled with at most ``regs`` registers a thread (CUDA; ignored on the CPU)."""
+    """``kernel`` as the solver has it (regs None), recompiled without a register cap (regs 0),
+    or with at most ``regs`` registers a thread (CUDA; the CPU ignores caps)."""
     if regs is None:
         return kernel
+    if regs == 0:
+        return wp.kernel(kernel.func, module="unique")
     return wp.kernel(kernel.func, cuda_max_registers=regs, module="unique")
 
 
@@ -275,9 +201,10 @@ def run(res, device, count, log):
                       device=device)
 
     reference = None
-    for name, fn in [("cells fused", fused(K.advect_cells_traced, K.advect_cells_mc2)),
-                     *[(f"cells fused regs {r}", fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
-                       for r in (64, 96, 128)],
+    for name, fn in [("cells fused (solver)", fused(K.advect_cells_traced, K.advect_cells_mc2)),
+                     *[(f"cells fused regs {r or 'uncapped'}",
+                        fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
+                       for r in (0, 112, 144, 160)],
                      ("cells split", split)]:
         t = gpu_ms(fn, device, count)
         res_out = np.stack([o.numpy() for o in out])
@@ -288,7 +215,7 @@ def run(res, device, count, log):
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms  (diff {t['max_abs_diff']:.3g})")
 
     fout = wp.zeros_like(u)
-    for r in (None, 64, 96):
+    for r in (None, 64):
         kern = capped(K.advect_face_traced, r)
         t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
         rec["variants"][f"face u regs {r}"] = t
@@ -305,11 +232,9 @@ def run(res, device, count, log):
     blocks = ps._blocks
     reference = None
     for name, kern, nb in [("residual_norm", KP.residual_norm, blocks),
-                           ("residual_norm regs 32", capped(KP.residual_norm, 32), blocks),
                            ("residual_norm regs 40", capped(KP.residual_norm, 40), blocks),
-                           ("residual_norm blocks x4", KP.residual_norm, blocks * 4),
-                           ("residual_norm branch-free", residual_norm_bf, blocks),
-                           ("residual_norm branch-free blocks x4", residual_norm_bf, blocks * 4)]:
+                           ("residual_norm regs 48", capped(KP.residual_norm, 48), blocks),
+                           ("residual_norm blocks x4", KP.residual_norm, blocks * 4)]:
         def go(kern=kern, nb=nb):
             scal.zero_()
             wp.launch_tiled(kern, dim=[nb], inputs=[x, xlo, ps._b, lev.diag, r_out, nx, ny, nz, lev.shifts,
@@ -327,8 +252,7 @@ def run(res, device, count, log):
     reference = None
     for name, kern, nb in [("matvec_dot", KP.matvec_dot, blocks),
                            ("matvec_dot regs 32", capped(KP.matvec_dot, 32), blocks),
-                           ("matvec_dot branch-free", matvec_dot_bf, blocks),
-                           ("matvec_dot branch-free blocks x4", matvec_dot_bf, blocks * 4)]:
+                           ("matvec_dot blocks x4", KP.matvec_dot, blocks * 4)]:
         def go(kern=kern, nb=nb):
             scal.zero_()
             wp.launch_tiled(kern, dim=[nb], inputs=[x, lev.diag, nx, ny, nz, lev.shifts, 1.0 / ps.dx ** 2, scal, n, nb],
@@ -340,7 +264,44 @@ def run(res, device, count, log):
         t["rel_diff"] = float(abs(got - reference) / max(abs(reference), 1e-300))
         rec["variants"][name] = t
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (rel diff {t['rel_diff']:.2g})")
+    rec["poisson"] = poisson(res, device, log)
     return rec
+
+
+def poisson(res, device, log):
+    """The benchmark's Poisson solve (sim/bench.py) with the small levels in one launch or not:
+    ms per solve (graph replay on CUDA), iterations, and the kernel launches of one solve."""
+    from fluid.pressure import BOUNDARY_FACES, PressureSolver
+    from sim.bench import _time_ms, poisson_rhs
+
+    out = {}
+    b = wp.array(poisson_rhs(res), dtype=float, device=device)
+    solid = wp.zeros((res,) * 3, dtype=float, device=device)
+    x = wp.zeros((res,) * 3, dtype=float, device=device)
+    for cells in (0, 4096, 32768):
+        ps = PressureSolver((res,) * 3, 1.0, {f: "open" for f in BOUNDARY_FACES}, device=device,
+                            tolerance=1e-5, max_iterations=400, small_level_cells=cells)
+
+        def solve(ps=ps):
+            x.zero_()
+            ps.solve(b, solid, x)
+
+        solve()
+        run = solve
+        if not wp.get_device(device).is_cpu:
+            with wp.ScopedCapture(device=device) as cap:
+                solve()
+            run = lambda cap=cap: wp.capture_launch(cap.graph)  # noqa: E731
+        ms = _time_ms(wp, device, run, 1, 7)
+        st = ps.stats()
+        g = gpu_ms(solve, device, 3)
+        launches = sum(k["launches"] for k in g["kernels"].values()) if g else None
+        vc = g["kernels"].get("vcycle_small", {}).get("median_ms") if g else None
+        out[str(cells)] = {"ms": ms, "iterations": st["iterations"], "residual": st["residual"],
+                           "small_level": ps.small_level, "launches_per_solve": launches, "vcycle_small_ms": vc}
+        log(f"{res}^3 poisson small_level_cells {cells}: {ms:.3f} ms, {st['iterations']} it, residual "
+            f"{st['residual']:.2g}, small level {ps.small_level}, launches {launches}, vcycle_small {vc}")
+    return out
 
 
 def main(argv=None):
