@@ -354,7 +354,9 @@ def prepare_guess(
     block_sum(scalars, S_XSUM, acc)
 
 
-@wp.kernel
+# capped at 48 registers (56 uncapped, 4 blocks an SM): 0.251 -> 0.217 ms at 256^3, 0.037 ->
+# 0.034 ms at 128^3 on an H100 (docs/bench/h100_variants_2.txt); the CPU ignores the cap
+@wp.kernel(cuda_max_registers=48)
 def residual_norm(
     x: wp.array(dtype=float),
     xlo: wp.array(dtype=float),

@@ -78,11 +78,12 @@ COARSEST_MAX_CELLS = 4
 POLISH_SWEEPS = 2
 """Sweeps of the rounding polish run when the CG loop ends above the tolerance."""
 
-SMALL_LEVEL_CELLS = 4096
-"""Levels of at most this many cells (16^3), from the first such level below the finest down to
+SMALL_LEVEL_CELLS = 512
+"""Levels of at most this many cells (8^3), from the first such level below the finest down to
 the coarsest, run as one launch of one block (``kernels_pressure.vcycle_small``) instead of
-about ten launches per level: on a GPU a launch costs several microseconds, more than the work
-of such a level."""
+about ten launches per level. Measured on an H100 (docs/bench/h100_small_levels.txt): 512 makes
+the 128^3 solve 1.97 -> 1.92 ms; 4096 (16^3) is slower than no fusion (2.05 ms), because one
+block's threads then walk a level's cells in turn, which costs more than the launches saved."""
 
 
 def grid_shifts(shape) -> wp.vec3i:
