@@ -466,15 +466,15 @@ def react_and_cool(t_in: wp.array3d(dtype=float), f_in: wp.array3d(dtype=float),
     i = c[0]
     j = c[1]
     k = c[2]
-    if solid[i, j, k] > 0.5:
-        t_out[i, j, k] = t_in[i, j, k]
-        f_out[i, j, k] = f_in[i, j, k]
-        d_out[i, j, k] = 0.0
-        l_out[i, j, k] = 0.0
-        source[i, j, k] = 0.0
-        return
-    temp = t_in[i, j, k]
-    fuel = f_in[i, j, k]
+    # every load issued before the solid test (see apply_face_force); a solid cell keeps its
+    # temperature and fuel and has no smoke, flame or source
+    in_solid = solid[i, j, k] > 0.5
+    t0 = t_in[i, j, k]
+    f0 = f_in[i, j, k]
+    d0 = d_in[i, j, k]
+    l0 = l_in[i, j, k]
+    temp = t0
+    fuel = f0
     if conserve == 1:
         fuel = fuel * fuel_correction(acc)
     burnt = float(0.0)
@@ -489,8 +489,8 @@ def react_and_cool(t_in: wp.array3d(dtype=float), f_in: wp.array3d(dtype=float),
         s = expansion * rise / (dt * (temp + 0.5 * rise))
     temp = temp + rise
     fuel = fuel - burnt
-    smoke = d_in[i, j, k] * wp.exp(-smoke_decay * dt) + smoke_yield * burnt
-    flame = wp.max(l_in[i, j, k] * wp.exp(-flame_decay * dt), wp.min(burnt * flame_rate_inv / dt, 1.0))
+    smoke = d0 * wp.exp(-smoke_decay * dt) + smoke_yield * burnt
+    flame = wp.max(l0 * wp.exp(-flame_decay * dt), wp.min(burnt * flame_rate_inv / dt, 1.0))
     # Newtonian cooling, exact for the linear law
     temp = t_amb + (temp - t_amb) * wp.exp(-cooling_rate * dt)
     # optically thin radiation, linearised implicit step (stable for any dt), never below ambient
@@ -498,11 +498,11 @@ def react_and_cool(t_in: wp.array3d(dtype=float), f_in: wp.array3d(dtype=float),
         t3 = temp * temp * temp
         r = rad_coeff * (t3 * temp - t_amb * t_amb * t_amb * t_amb)
         temp = wp.max(t_amb, temp - dt * r / (1.0 + dt * 4.0 * rad_coeff * t3))
-    t_out[i, j, k] = temp
-    f_out[i, j, k] = wp.max(fuel, 0.0)
-    d_out[i, j, k] = smoke
-    l_out[i, j, k] = flame
-    source[i, j, k] = s
+    t_out[i, j, k] = wp.where(in_solid, t0, temp)
+    f_out[i, j, k] = wp.where(in_solid, f0, wp.max(fuel, 0.0))
+    d_out[i, j, k] = wp.where(in_solid, 0.0, smoke)
+    l_out[i, j, k] = wp.where(in_solid, 0.0, flame)
+    source[i, j, k] = wp.where(in_solid, 0.0, s)
 
 
 @wp.kernel
@@ -612,17 +612,15 @@ def cell_force(temperature: wp.array3d(dtype=float), smoke: wp.array3d(dtype=flo
     i = c[0]
     j = c[1]
     k = c[2]
-    if solid[i, j, k] > 0.5:
-        fx[i, j, k] = 0.0
-        fy[i, j, k] = 0.0
-        fz[i, j, k] = 0.0
-        return
+    # every load issued before the solid test (see apply_face_force); a solid cell gets no force
+    in_solid = solid[i, j, k] > 0.5
     f = gravity * (smoke[i, j, k] * smoke_over_rho - thermal * (temperature[i, j, k] - t_amb) / t_amb)
     if confine == 1:
         g = wp.vec3(omega_norm_diff(omega, c, 0), omega_norm_diff(omega, c, 1), omega_norm_diff(omega, c, 2))
         gl = wp.length(g)
         if gl > 1.0e-12:
             f = f + eps_dx * wp.cross(g / gl, omega[i, j, k])
+    f = wp.where(in_solid, wp.vec3(0.0), f)
     fx[i, j, k] = f[0]
     fy[i, j, k] = f[1]
     fz[i, j, k] = f[2]
@@ -637,20 +635,19 @@ def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=floa
     (``force``: that component of the cell-centred acceleration), then the face's boundary
     condition (``face_boundary``: walls and solid faces), so that the projection needs no pass
     of its own to impose it."""
-    tid = wp.tid()
-    c = decode(tid, f_in.shape[1], f_in.shape[2])
+    c = decode(wp.tid(), f_in.shape[1], f_in.shape[2])
     n = force.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
-    acc = float(0.0)
-    cnt = float(0.0)
-    if a > 0:
-        q = c - d
-        acc += force[q[0], q[1], q[2]]
-        cnt += 1.0
-    if a < n:
-        acc += force[c[0], c[1], c[2]]
-        cnt += 1.0
+    # every load issued before the tests (a dependent load waits for the one before it):
+    # 0.52 -> 0.41 ms a component at 256^3 on an H100 (docs/bench/h100_variants_3.txt)
+    q = c - d
+    qa = wp.where(a > 0, q, c)
+    ca = wp.where(a < n, c, q)
+    fq = force[qa[0], qa[1], qa[2]]
+    fc = force[ca[0], ca[1], ca[2]]
+    acc = wp.where(a > 0, fq, 0.0) + wp.where(a < n, fc, 0.0)
+    cnt = wp.where(a > 0, 1.0, 0.0) + wp.where(a < n, 1.0, 0.0)
     f_out[c[0], c[1], c[2]] = face_boundary(damping * f_in[c[0], c[1], c[2]] + dt * acc / cnt, solid,
                                             solid_velocity, c, comp, wall_lo, wall_hi)
 
@@ -667,24 +664,28 @@ def face_boundary(value: float, solid: wp.array3d(dtype=float), solid_velocity: 
     n = solid.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
-    if a == 0 and wall_lo == 1:
-        return 0.0
-    if a == n and wall_hi == 1:
-        return 0.0
-    acc = float(0.0)
-    cnt = int(0)
-    if a > 0:
-        q = c - d
-        if solid[q[0], q[1], q[2]] > 0.5:
+    # both solid loads issued at once (see apply_face_force); an off-grid side loads the other
+    q = c - d
+    qa = wp.where(a > 0, q, c)
+    ca = wp.where(a < n, c, q)
+    sq = solid[qa[0], qa[1], qa[2]]
+    sc = solid[ca[0], ca[1], ca[2]]
+    in_q = a > 0 and sq > 0.5
+    in_c = a < n and sc > 0.5
+    res = value
+    if in_q or in_c:
+        acc = float(0.0)
+        cnt = float(0.0)
+        if in_q:
             acc += solid_velocity[q[0], q[1], q[2]][comp]
-            cnt += 1
-    if a < n:
-        if solid[c[0], c[1], c[2]] > 0.5:
+            cnt += 1.0
+        if in_c:
             acc += solid_velocity[c[0], c[1], c[2]][comp]
-            cnt += 1
-    if cnt > 0:
-        return acc / float(cnt)
-    return value
+            cnt += 1.0
+        res = acc / cnt
+    if (a == 0 and wall_lo == 1) or (a == n and wall_hi == 1):
+        res = 0.0
+    return res
 
 
 @wp.kernel
@@ -760,22 +761,27 @@ def pressure_correct_face(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float)
                           wall_lo: int, wall_hi: int):
     """u_f -= coef * (p_R - p_L) on faces between two fluid cells and on open domain faces
     (ghost pressure 0 outside); coef = dt / (rho dx). Wall and solid faces are left as set."""
-    tid = wp.tid()
-    c = decode(tid, f.shape[1], f.shape[2])
+    c = decode(wp.tid(), f.shape[1], f.shape[2])
     n = p.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
-    if a == 0:
-        if wall_lo == 0 and solid[c[0], c[1], c[2]] <= 0.5:
-            f[c[0], c[1], c[2]] = f[c[0], c[1], c[2]] - coef * p[c[0], c[1], c[2]]
-        return
+    # every load issued before the tests (see apply_face_force): 0.32 -> 0.20 ms a component at
+    # 256^3 on an H100; an off-grid side loads the other side's cell and is selected away
     q = c - d
-    if a == n:
-        if wall_hi == 0 and solid[q[0], q[1], q[2]] <= 0.5:
-            f[c[0], c[1], c[2]] = f[c[0], c[1], c[2]] + coef * p[q[0], q[1], q[2]]
-        return
-    if solid[q[0], q[1], q[2]] <= 0.5 and solid[c[0], c[1], c[2]] <= 0.5:
-        f[c[0], c[1], c[2]] = f[c[0], c[1], c[2]] - coef * (p[c[0], c[1], c[2]] - p[q[0], q[1], q[2]])
+    qa = wp.where(a > 0, q, c)
+    ca = wp.where(a < n, c, q)
+    sq = solid[qa[0], qa[1], qa[2]]
+    sc = solid[ca[0], ca[1], ca[2]]
+    pq = p[qa[0], qa[1], qa[2]]
+    pc = p[ca[0], ca[1], ca[2]]
+    fv = f[c[0], c[1], c[2]]
+    pr = wp.where(a < n, pc, 0.0)  # ghost pressure 0 beyond an open face
+    pl = wp.where(a > 0, pq, 0.0)
+    fluid_q = a == 0 or sq <= 0.5
+    fluid_c = a == n or sc <= 0.5
+    wall = (a == 0 and wall_lo == 1) or (a == n and wall_hi == 1)
+    if fluid_q and fluid_c and not wall:
+        f[c[0], c[1], c[2]] = fv - coef * (pr - pl)
 
 
 @wp.kernel
