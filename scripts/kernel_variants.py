@@ -6,15 +6,20 @@ kernel change is chosen by measurement (docs/performance.md). Not part of the pa
 For each resolution it builds the benchmark's coupled match scene (sim/bench.py), runs a few
 substeps, then times on the scene's own arrays, in one process and on one device:
 
-* the cell advection (MacCormack, four fields): the solver's two fused kernels as they are, the
-  same kernels compiled with a register cap (``cuda_max_registers``), and a split form (one trace
-  kernel storing the departure and forward points, then one single-field kernel per field and pass);
-* the face advection (semi-Lagrangian, one component) as it is and with register caps;
-* the solver's true-residual reduction (``residual_norm``) and ``matvec_dot`` as they are, with
-  register caps, and with four times the blocks.
+* the cell advection (MacCormack, four fields): the solver's two fused kernels (register cap 128)
+  against the same kernels uncapped and a split form (one trace kernel storing the departure and
+  forward points, then one single-field kernel per field and pass);
+* the face advection (semi-Lagrangian, one component) as it is and with a register cap;
+* the solver's true-residual reduction (``residual_norm``, cap 48) against it uncapped, and
+  ``matvec_dot``;
+* the finest level's restriction, prolongation and first smoothing sweep with register caps;
+* the benchmark's Poisson solve with the V-cycle's small levels in one launch or not.
 
-docs/bench/h100_variants_1.txt holds the first round (which chose the register cap of the cell
-advection and the loads-before-the-test form of the solver's stencils).
+Earlier rounds, whose winners the solver now has: docs/bench/h100_variants_1.txt (register caps of
+the cell advection, loads before the activity test in the solver's stencils),
+h100_variants_2.txt and h100_variants_3.txt (register cap of residual_norm, the small levels, loads
+before the tests in the face force and pressure correction; a shift/mask decode gained nothing
+there).
 
 GPU time per launch comes from Warp's CUDA activity timing (medians over the launches), so launch
 gaps are not counted. On the CPU only the outputs are compared (every variant must agree with the
@@ -127,143 +132,6 @@ _ = sample_velocity  # imported for the kernels' module scope
 
 
 # ------------------------------------------------------------------------------------------------
-# face kernels: loads issued before the tests, and a shift/mask decode
-
-@wp.func
-def decode_sh(tid: int, sy: int, sz: int, sh: wp.vec2i) -> wp.vec3i:
-    """``fluid.kernels.decode`` with shifts for the axes whose length is a power of two
-    (sh = (log2 sz or -1, log2 sy or -1))."""
-    k = int(0)
-    t = int(0)
-    if sh[0] >= 0:
-        k = tid & (sz - 1)
-        t = tid >> sh[0]
-    else:
-        t = tid // sz
-        k = tid - t * sz
-    i = int(0)
-    j = int(0)
-    if sh[1] >= 0:
-        j = t & (sy - 1)
-        i = t >> sh[1]
-    else:
-        i = t // sy
-        j = t - i * sy
-    return wp.vec3i(i, j, k)
-
-
-@wp.func
-def face_boundary_lf(value: float, solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
-                     c: wp.vec3i, comp: int, wall_lo: int, wall_hi: int) -> float:
-    """``fluid.kernels.face_boundary`` with both solid loads issued at once."""
-    n = solid.shape[comp]
-    d = K.axis_unit(comp)
-    a = c[comp]
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
-    sq = solid[qa[0], qa[1], qa[2]]
-    sc = solid[ca[0], ca[1], ca[2]]
-    inq = a > 0 and sq > 0.5
-    inc = a < n and sc > 0.5
-    res = value
-    if inq or inc:
-        acc = float(0.0)
-        cnt = float(0.0)
-        if inq:
-            acc += solid_velocity[q[0], q[1], q[2]][comp]
-            cnt += 1.0
-        if inc:
-            acc += solid_velocity[c[0], c[1], c[2]][comp]
-            cnt += 1.0
-        res = acc / cnt
-    if (a == 0 and wall_lo == 1) or (a == n and wall_hi == 1):
-        res = 0.0
-    return res
-
-
-@wp.func
-def apply_face_force_cell(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float),
-                          force: wp.array3d(dtype=float), comp: int, damping: float, dt: float,
-                          solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
-                          wall_lo: int, wall_hi: int, c: wp.vec3i):
-    n = force.shape[comp]
-    d = K.axis_unit(comp)
-    a = c[comp]
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
-    fq = force[qa[0], qa[1], qa[2]]
-    fc = force[ca[0], ca[1], ca[2]]
-    acc = wp.where(a > 0, fq, 0.0) + wp.where(a < n, fc, 0.0)
-    cnt = wp.where(a > 0, 1.0, 0.0) + wp.where(a < n, 1.0, 0.0)
-    f_out[c[0], c[1], c[2]] = face_boundary_lf(damping * f_in[c[0], c[1], c[2]] + dt * acc / cnt, solid,
-                                               solid_velocity, c, comp, wall_lo, wall_hi)
-
-
-@wp.kernel
-def apply_face_force_lf(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float),
-                        force: wp.array3d(dtype=float), comp: int, damping: float, dt: float,
-                        solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
-                        wall_lo: int, wall_hi: int):
-    c = decode(wp.tid(), f_in.shape[1], f_in.shape[2])
-    apply_face_force_cell(f_in, f_out, force, comp, damping, dt, solid, solid_velocity, wall_lo, wall_hi, c)
-
-
-@wp.kernel
-def apply_face_force_lf_sh(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float),
-                           force: wp.array3d(dtype=float), comp: int, damping: float, dt: float,
-                           solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3),
-                           wall_lo: int, wall_hi: int, sh: wp.vec2i):
-    c = decode_sh(wp.tid(), f_in.shape[1], f_in.shape[2], sh)
-    apply_face_force_cell(f_in, f_out, force, comp, damping, dt, solid, solid_velocity, wall_lo, wall_hi, c)
-
-
-@wp.func
-def pressure_correct_cell(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
-                          comp: int, coef: float, wall_lo: int, wall_hi: int, c: wp.vec3i):
-    n = p.shape[comp]
-    d = K.axis_unit(comp)
-    a = c[comp]
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
-    sq = solid[qa[0], qa[1], qa[2]]
-    sc = solid[ca[0], ca[1], ca[2]]
-    pq = p[qa[0], qa[1], qa[2]]
-    pc = p[ca[0], ca[1], ca[2]]
-    fv = f[c[0], c[1], c[2]]
-    # ghost pressure 0 beyond an open face; no update at walls or faces touching a solid
-    pr = wp.where(a < n, pc, 0.0)
-    pl = wp.where(a > 0, pq, 0.0)
-    fluid_q = a == 0 or sq <= 0.5
-    fluid_c = a == n or sc <= 0.5
-    wall = (a == 0 and wall_lo == 1) or (a == n and wall_hi == 1)
-    if fluid_q and fluid_c and not wall:
-        f[c[0], c[1], c[2]] = fv - coef * (pr - pl)
-
-
-@wp.kernel
-def pressure_correct_face_lf(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float), solid: wp.array3d(dtype=float),
-                             comp: int, coef: float, wall_lo: int, wall_hi: int):
-    pressure_correct_cell(f, p, solid, comp, coef, wall_lo, wall_hi, decode(wp.tid(), f.shape[1], f.shape[2]))
-
-
-@wp.kernel
-def pressure_correct_face_lf_sh(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float),
-                                solid: wp.array3d(dtype=float), comp: int, coef: float, wall_lo: int, wall_hi: int,
-                                sh: wp.vec2i):
-    pressure_correct_cell(f, p, solid, comp, coef, wall_lo, wall_hi,
-                          decode_sh(wp.tid(), f.shape[1], f.shape[2], sh))
-
-
-def _shifts2(shape):
-    _, sy, sz = shape
-    return wp.vec2i(sz.bit_length() - 1 if sz & (sz - 1) == 0 else -1,
-                    sy.bit_length() - 1 if sy & (sy - 1) == 0 else -1)
-
-
-# ------------------------------------------------------------------------------------------------
 
 def capped(kernel, regs):
     """``kernel`` as the solver has it (regs None), recompiled without a register cap (regs 0),
@@ -339,9 +207,7 @@ def run(res, device, count, log):
 
     reference = None
     for name, fn in [("cells fused (solver)", fused(K.advect_cells_traced, K.advect_cells_mc2)),
-                     *[(f"cells fused regs {r or 'uncapped'}",
-                        fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
-                       for r in (0, 112, 144, 160)],
+                     ("cells fused regs uncapped", fused(capped(K.advect_cells_traced, 0), capped(K.advect_cells_mc2, 0))),
                      ("cells split", split)]:
         t = gpu_ms(fn, device, count)
         res_out = np.stack([o.numpy() for o in out])
@@ -352,45 +218,11 @@ def run(res, device, count, log):
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms  (diff {t['max_abs_diff']:.3g})")
 
     fout = wp.zeros_like(u)
-    for r in (None, 64):
+    for r in (None, 32):
         kern = capped(K.advect_face_traced, r)
         t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
         rec["variants"][f"face u regs {r}"] = t
         log(f"{res}^3 face u regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
-
-    # face kernels: per component, the solver's kernel, loads first, loads first + shift decode
-    proj = f._projector
-    rng = np.random.default_rng(3)
-    for comp, face in enumerate((u, v, w)):
-        fin = wp.array(face.numpy(), dtype=float, device=device)
-        outs = {}
-        for name, kern, extra in (("apply_face_force", K.apply_face_force, []),
-                                  ("apply_face_force loads-first", apply_face_force_lf, []),
-                                  ("apply_face_force loads-first shift", apply_face_force_lf_sh, [_shifts2(face.shape)])):
-            fo = wp.zeros_like(face)
-            args = [fin, fo, f._force[comp], comp, 0.99, dt, f.solid, f.solid_velocity,
-                    proj.walls_lo[comp], proj.walls_hi[comp], *extra]
-            t = gpu_ms(lambda args=args, kern=kern: wp.launch(kern, face.size, args, device=device), device, count)
-            outs[name] = fo.numpy()
-            t["max_abs_diff"] = float(np.max(np.abs(outs[name] - outs["apply_face_force"])))
-            rec["variants"][f"{name} comp {comp}"] = t
-            log(f"{res}^3 {name} comp {comp}: {t.get('total_ms', float('nan')):.4f} ms (diff {t['max_abs_diff']:.2g})")
-        pr = wp.array(rng.standard_normal(shape).astype(np.float32), device=device)
-        base = None
-        for name, kern, extra in (("pressure_correct_face", K.pressure_correct_face, []),
-                                  ("pressure_correct_face loads-first", pressure_correct_face_lf, []),
-                                  ("pressure_correct_face loads-first shift", pressure_correct_face_lf_sh,
-                                   [_shifts2(face.shape)])):
-            fo = wp.array(face.numpy(), dtype=float, device=device)
-            args = [fo, pr, f.solid, comp, 0.01, proj.walls_lo[comp], proj.walls_hi[comp], *extra]
-            wp.launch(kern, face.size, args, device=device)
-            once = fo.numpy()
-            if base is None:
-                base = once
-            t = gpu_ms(lambda args=args, kern=kern: wp.launch(kern, face.size, args, device=device), device, count)
-            t["max_abs_diff"] = float(np.max(np.abs(once - base)))
-            rec["variants"][f"{name} comp {comp}"] = t
-            log(f"{res}^3 {name} comp {comp}: {t.get('total_ms', float('nan')):.4f} ms (diff {t['max_abs_diff']:.2g})")
 
     ps = f.pressure_solver
     lev = ps.levels[0]
@@ -403,9 +235,7 @@ def run(res, device, count, log):
     blocks = ps._blocks
     reference = None
     for name, kern, nb in [("residual_norm", KP.residual_norm, blocks),
-                           ("residual_norm uncapped", capped(KP.residual_norm, 0), blocks),
-                           ("residual_norm regs 40", capped(KP.residual_norm, 40), blocks),
-                           ("residual_norm blocks x4", KP.residual_norm, blocks * 4)]:
+                           ("residual_norm uncapped", capped(KP.residual_norm, 0), blocks)]:
         def go(kern=kern, nb=nb):
             scal.zero_()
             wp.launch_tiled(kern, dim=[nb], inputs=[x, xlo, ps._b, lev.diag, r_out, nx, ny, nz, lev.shifts,
@@ -421,9 +251,7 @@ def run(res, device, count, log):
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (norm rel diff {t['rel_diff_norms']:.2g},"
             f" r diff {t['max_abs_diff_r']:.2g})")
     reference = None
-    for name, kern, nb in [("matvec_dot", KP.matvec_dot, blocks),
-                           ("matvec_dot regs 32", capped(KP.matvec_dot, 32), blocks),
-                           ("matvec_dot blocks x4", KP.matvec_dot, blocks * 4)]:
+    for name, kern, nb in [("matvec_dot", KP.matvec_dot, blocks)]:
         def go(kern=kern, nb=nb):
             scal.zero_()
             wp.launch_tiled(kern, dim=[nb], inputs=[x, lev.diag, nx, ny, nz, lev.shifts, 1.0 / ps.dx ** 2, scal, n, nb],
@@ -435,6 +263,23 @@ def run(res, device, count, log):
         t["rel_diff"] = float(abs(got - reference) / max(abs(reference), 1e-300))
         rec["variants"][name] = t
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (rel diff {t['rel_diff']:.2g})")
+    # multigrid kernels of the finest level (solver scratch arrays: the next substep rewrites them)
+    lv0, lv1 = ps.levels[0], ps.levels[1]
+    fx_, fy_, fz_ = lv0.shape
+    for name, kern, dim, args in (
+            ("restrict_residual", KP.restrict_residual, lv1.count,
+             [lv0.tmp, lv1.diag, lv1.b, fx_, fy_, fz_, lv1.shape[1], lv1.shape[2], lv1.shifts, ps._fold_lo,
+              ps._fold_hi]),
+            ("prolong_add", KP.prolong_add, lv0.count,
+             [lv1.x, lv0.diag, lv0.x, fy_, fz_, lv0.shifts, *lv1.shape, ps._fold_lo, ps._fold_hi]),
+            ("smooth_first", KP.smooth_first, lv0.count, [lv0.x, lv0.b, lv0.diag, *lv0.shape, lv0.shifts, 1.0])):
+        caps = {"restrict_residual": (None, 64, 80, 96), "prolong_add": (None, 32, 48),
+                "smooth_first": (None, 32)}[name]
+        for r in caps:
+            kk = capped(kern, r)
+            t = gpu_ms(lambda kk=kk, dim=dim, args=args: wp.launch(kk, dim, args, device=device), device, count)
+            rec["variants"][f"{name} regs {r}"] = t
+            log(f"{res}^3 {name} regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
     rec["poisson"] = poisson(res, device, log)
     return rec
 
