@@ -639,8 +639,10 @@ def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=floa
     n = force.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
-    # every load issued before the tests (a dependent load waits for the one before it):
-    # 0.52 -> 0.41 ms a component at 256^3 on an H100 (docs/bench/h100_variants_3.txt)
+    # every load issued before the tests (a dependent load waits for the one before it). On an
+    # H100 at 256^3 this ran 0.52 -> 0.41 ms a component timed alone on the scene's arrays
+    # (docs/bench/h100_variants_3.txt), but inside the benchmark's substep the three launches
+    # take the same time as before (1.544 -> 1.542 ms, docs/bench/h100_ab_7_*.txt): not a gain there
     q = c - d
     qa = wp.where(a > 0, q, c)
     ca = wp.where(a < n, c, q)
@@ -765,8 +767,9 @@ def pressure_correct_face(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float)
     n = p.shape[comp]
     d = axis_unit(comp)
     a = c[comp]
-    # every load issued before the tests (see apply_face_force): 0.32 -> 0.20 ms a component at
-    # 256^3 on an H100; an off-grid side loads the other side's cell and is selected away
+    # every load issued before the tests (see apply_face_force; alone 0.32 -> 0.20 ms a component
+    # at 256^3 on an H100, in the substep unchanged); an off-grid side loads the other side's cell
+    # and is selected away
     q = c - d
     qa = wp.where(a > 0, q, c)
     ca = wp.where(a < n, c, q)

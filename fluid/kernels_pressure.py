@@ -878,7 +878,9 @@ def residual(
     _residual_cell(x, b, diag, r, 0, wp.tid(), nx, ny, nz, sh, inv_h2)
 
 
-@wp.kernel
+# capped at 80 registers (128 uncapped): 0.206 -> 0.175 ms for the 256^3 -> 128^3 restriction on an
+# H100 (64 and 96 were slower; docs/bench/h100_variants_4.txt); the CPU ignores the cap
+@wp.kernel(cuda_max_registers=80)
 def restrict_residual(
     r_f: wp.array(dtype=float),
     diag_c: wp.array(dtype=wp.uint8),
