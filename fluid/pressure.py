@@ -30,7 +30,9 @@ wall, odd-mirrored at an open face), restriction is its exact transpose scaled b
 halves the iteration count against plain zero extension. The smoother is red-black
 Gauss-Seidel, ordered red-black before the coarse correction and black-red after it; the coarsest
 level gets a fixed number of such symmetric sweeps. The V-cycle is therefore a fixed symmetric
-linear operator, as preconditioned CG requires.
+linear operator, as preconditioned CG requires. Below the finest level, the levels of at most
+``SMALL_LEVEL_CELLS`` cells run in one launch of one block (``kernels_pressure.vcycle_small``), the
+same operations in the same order.
 
 The whole solve runs on the device: dot products accumulate in float64 in kernels, and the
 convergence test is a kernel that writes the loop condition of ``wp.capture_while``, so a solve

@@ -7,8 +7,7 @@ For each resolution it builds the benchmark's coupled match scene (sim/bench.py)
 substeps, then times on the scene's own arrays, in one process and on one device:
 
 * the cell advection (MacCormack, four fields): the solver's two fused kernels (register cap 128)
-  against the same kernels uncapped and a split form (one trace kernel storing the departure and
-  forward points, then one single-field kernel per field and pass);
+  against the same kernels uncapped;
 * the face advection (semi-Lagrangian, one component) as it is and with a register cap;
 * the solver's true-residual reduction (``residual_norm``, cap 48) against it uncapped, and
   ``matvec_dot``;
@@ -19,7 +18,8 @@ Earlier rounds, whose winners the solver now has: docs/bench/h100_variants_1.txt
 the cell advection, loads before the activity test in the solver's stencils),
 h100_variants_2.txt and h100_variants_3.txt (register cap of residual_norm, the small levels, loads
 before the tests in the face force and pressure correction; a shift/mask decode gained nothing
-there).
+there), where also a split advection (one trace kernel, then one single-field kernel per field and
+pass) was 2.3 times slower than the fused pair and was dropped.
 
 GPU time per launch comes from Warp's CUDA activity timing (medians over the launches), so launch
 gaps are not counted. On the CPU only the outputs are compared (every variant must agree with the
@@ -43,92 +43,7 @@ wp.config.log_level = wp.LOG_ERROR
 
 import fluid.kernels as K  # noqa: E402
 import fluid.kernels_pressure as KP  # noqa: E402
-from fluid.kernels import decode, ghost_index, sample_velocity  # noqa: E402
 from fluid.reduce import BLOCK_DIM  # noqa: E402
-
-
-# ------------------------------------------------------------------------------------------------
-# the split advection: one field per pass
-
-@wp.func
-def stencil1(a: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), p: wp.vec3,
-             open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float, fallback: float) -> wp.vec3:
-    """``fluid.kernels.stencil4`` for one field: (value, min, max)."""
-    nx = a.shape[0]
-    ny = a.shape[1]
-    nz = a.shape[2]
-    gx = wp.clamp(p[0] - 0.5, -1.0, float(nx))
-    gy = wp.clamp(p[1] - 0.5, -1.0, float(ny))
-    gz = wp.clamp(p[2] - 0.5, -1.0, float(nz))
-    i0 = int(wp.floor(gx))
-    j0 = int(wp.floor(gy))
-    k0 = int(wp.floor(gz))
-    fx = gx - float(i0)
-    fy = gy - float(j0)
-    fz = gz - float(k0)
-    acc = float(0.0)
-    wsum = float(0.0)
-    lo = float(1.0e30)
-    hi = float(-1.0e30)
-    for corner in range(8):
-        di = corner & 1
-        dj = (corner >> 1) & 1
-        dk = (corner >> 2) & 1
-        wx = wp.where(di == 1, fx, 1.0 - fx)
-        wy = wp.where(dj == 1, fy, 1.0 - fy)
-        wz = wp.where(dk == 1, fz, 1.0 - fz)
-        wgt = wx * wy * wz
-        ci = ghost_index(i0 + di, nx, open_lo[0], open_hi[0])
-        cj = ghost_index(j0 + dj, ny, open_lo[1], open_hi[1])
-        ck = ghost_index(k0 + dk, nz, open_lo[2], open_hi[2])
-        ghost = ci < 0 or cj < 0 or ck < 0
-        li = wp.max(ci, 0)
-        lj = wp.max(cj, 0)
-        lk = wp.max(ck, 0)
-        fluid = solid[li, lj, lk] <= 0.5
-        sample = wp.where(ghost, ambient, a[li, lj, lk])
-        if wgt > 0.0 and (ghost or fluid):
-            acc += wgt * sample
-            wsum += wgt
-            lo = wp.min(lo, sample)
-            hi = wp.max(hi, sample)
-    if wsum > 1.0e-6:
-        return wp.vec3(acc / wsum, lo, hi)
-    return wp.vec3(fallback, fallback, fallback)
-
-
-@wp.kernel
-def advect1_sl(a: wp.array3d(dtype=float), o: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3),
-               solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float):
-    tid = wp.tid()
-    c = decode(tid, a.shape[1], a.shape[2])
-    own = a[c[0], c[1], c[2]]
-    val = own
-    if solid[c[0], c[1], c[2]] <= 0.5:
-        val = stencil1(a, solid, dep[c[0], c[1], c[2]], open_lo, open_hi, ambient, own)[0]
-    o[c[0], c[1], c[2]] = val
-
-
-@wp.kernel
-def advect1_mc2(a: wp.array3d(dtype=float), h: wp.array3d(dtype=float), o: wp.array3d(dtype=float),
-                dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3), solid: wp.array3d(dtype=float),
-                open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: float):
-    tid = wp.tid()
-    c = decode(tid, a.shape[1], a.shape[2])
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    own = a[i, j, k]
-    res = own
-    if solid[i, j, k] <= 0.5:
-        hat = h[i, j, k]
-        bar = stencil1(h, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)[0]
-        s = stencil1(a, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
-        res = wp.min(wp.max(hat + 0.5 * (own - bar), s[1]), s[2])
-    o[i, j, k] = res
-
-
-_ = sample_velocity  # imported for the kernels' module scope
 
 
 # ------------------------------------------------------------------------------------------------
@@ -197,18 +112,9 @@ def run(res, device, count, log):
                       device=device)
         return go
 
-    def split():
-        wp.launch(K.trace_kernel, n, [u, v, w, dep, fwd, wp.vec3(0.5), dtdx, 1], device=device)
-        for q in range(4):
-            wp.launch(advect1_sl, n, [ins[q], hat[q], dep, f.solid, lo, hi, float(amb4[q])], device=device)
-        for q in range(4):
-            wp.launch(advect1_mc2, n, [ins[q], hat[q], out[q], dep, fwd, f.solid, lo, hi, float(amb4[q])],
-                      device=device)
-
     reference = None
     for name, fn in [("cells fused (solver)", fused(K.advect_cells_traced, K.advect_cells_mc2)),
-                     ("cells fused regs uncapped", fused(capped(K.advect_cells_traced, 0), capped(K.advect_cells_mc2, 0))),
-                     ("cells split", split)]:
+                     ("cells fused regs uncapped", fused(capped(K.advect_cells_traced, 0), capped(K.advect_cells_mc2, 0)))]:
         t = gpu_ms(fn, device, count)
         res_out = np.stack([o.numpy() for o in out])
         if reference is None:
@@ -285,38 +191,18 @@ def run(res, device, count, log):
 
 
 def poisson(res, device, log):
-    """The benchmark's Poisson solve (sim/bench.py) with the small levels in one launch or not:
-    ms per solve (graph replay on CUDA), iterations, and the kernel launches of one solve."""
-    from fluid.pressure import BOUNDARY_FACES, PressureSolver
-    from sim.bench import _time_ms, poisson_rhs
+    """The benchmark's Poisson solve (``sim.bench.bench_poisson``) with the small levels in one
+    launch or not: ms per solve (graph replay on CUDA), iterations, kernel launches of one solve."""
+    from sim.bench import bench_poisson
 
     out = {}
-    b = wp.array(poisson_rhs(res), dtype=float, device=device)
-    solid = wp.zeros((res,) * 3, dtype=float, device=device)
-    x = wp.zeros((res,) * 3, dtype=float, device=device)
     for cells in (0, 64, 512, 4096):
-        ps = PressureSolver((res,) * 3, 1.0, {f: "open" for f in BOUNDARY_FACES}, device=device,
-                            tolerance=1e-5, max_iterations=400, small_level_cells=cells)
-
-        def solve(ps=ps):
-            x.zero_()
-            ps.solve(b, solid, x)
-
-        solve()
-        run = solve
-        if not wp.get_device(device).is_cpu:
-            with wp.ScopedCapture(device=device) as cap:
-                solve()
-            run = lambda cap=cap: wp.capture_launch(cap.graph)  # noqa: E731
-        ms = _time_ms(wp, device, run, 1, 7)
-        st = ps.stats()
-        g = gpu_ms(solve, device, 3)
-        launches = sum(k["launches"] for k in g["kernels"].values()) if g else None
-        vc = g["kernels"].get("vcycle_small", {}).get("median_ms") if g else None
-        out[str(cells)] = {"ms": ms, "iterations": st["iterations"], "residual": st["residual"],
-                           "small_level": ps.small_level, "launches_per_solve": launches, "vcycle_small_ms": vc}
-        log(f"{res}^3 poisson small_level_cells {cells}: {ms:.3f} ms, {st['iterations']} it, residual "
-            f"{st['residual']:.2g}, small level {ps.small_level}, launches {launches}, vcycle_small {vc}")
+        r = bench_poisson(wp, res, device, 1e-5, 7, small_level_cells=cells)
+        launches = r["kernel_profile"]["launches"] if r["kernel_profile"] else None
+        out[str(cells)] = {"ms": r["ms"], "iterations": r["iterations"], "residual": r["true_residual"],
+                           "launches_per_solve": launches}
+        log(f"{res}^3 poisson small_level_cells {cells}: {r['ms']:.3f} ms, {r['iterations']} it, true residual "
+            f"{r['true_residual']:.2g}, launches {launches}")
     return out
 
 

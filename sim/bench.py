@@ -399,13 +399,14 @@ def poisson_residual(x, b) -> float:
     return float(np.linalg.norm(b - ax) / np.linalg.norm(b))
 
 
-def bench_poisson(wp, n, device, tolerance, repeats) -> dict:
-    """Our MGPCG on the Poisson problem: solve time [ms] (graph replay on cuda), iterations."""
+def bench_poisson(wp, n, device, tolerance, repeats, **solver_options) -> dict:
+    """Our MGPCG on the Poisson problem: solve time [ms] (graph replay on cuda), iterations.
+    ``solver_options``: keyword arguments of ``PressureSolver`` (scripts/kernel_variants.py)."""
     from fluid.pressure import PressureSolver
 
     faces = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
     ps = PressureSolver(shape=(n, n, n), dx=1.0, boundary={f: "open" for f in faces}, device=device,
-                        tolerance=tolerance, max_iterations=400)
+                        tolerance=tolerance, max_iterations=400, **solver_options)
     b = poisson_rhs(n)
     rhs = wp.array(b, dtype=float, device=device)
     solid = wp.zeros((n, n, n), dtype=float, device=device)
