@@ -925,12 +925,11 @@ def prolong_add(
 # ------------------------------------------------------------------------------------------------
 # the small levels of the V-cycle in one launch
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-__syncthreads();
-#endif
-""")
-def _block_sync(): ...
+@wp.func_native("WP_TILE_SYNC();")
+def _block_sync():
+    """A barrier of the block's threads (``__syncthreads`` on CUDA; on the CPU a no-op for a
+    one-lane block, Warp's fiber barrier where ``wp.config.enable_cpu_blocks`` runs wider ones)."""
+    ...
 
 
 # columns of the ``meta`` table of vcycle_small, one row per level
@@ -969,6 +968,7 @@ def vcycle_small(
     diag: wp.array(dtype=wp.uint8),
     meta: wp.array2d(dtype=int),
     h2s: wp.array(dtype=float),
+    inv_h2s: wp.array(dtype=float),
     levels: int,
     sweeps: int,
     coarse_pairs: int,
@@ -981,7 +981,8 @@ def vcycle_small(
     prolongation and post-smoothing back up), each shared out over the block's threads and
     followed by a block barrier. x, b, r and diag hold the ``levels`` levels one after another
     (``meta``: offset and shape of each, finest first; ``h2s``: h^2 of each [m^2]); b of the first
-    must be set. On a GPU this is one launch instead of about ten per level, each of which would
+    must be set. ``inv_h2s``: 1/h^2 of each [1/m^2], rounded from float64 on the host as the per-level
+``residual`` launch gets it. On a GPU this is one launch instead of about ten per level, each of which would
     cost more than the work it does; on the CPU the block is one lane doing it all in order."""
     blk, lane = wp.tid()
     bd = wp.block_dim()
@@ -1000,7 +1001,7 @@ def vcycle_small(
             _smooth_half_all(x, b, diag, meta, h2s, lvl, 0, lane, bd)
             _smooth_half_all(x, b, diag, meta, h2s, lvl, 1, lane, bd)
         for c in range(lane, nx * ny * nz, bd):
-            _residual_cell(x, b, diag, r, o, c, nx, ny, nz, sh, 1.0 / h2)
+            _residual_cell(x, b, diag, r, o, c, nx, ny, nz, sh, inv_h2s[lvl])
         _block_sync()
         oc = meta[lvl + 1, M_OFFSET]
         cy = meta[lvl + 1, M_NY]

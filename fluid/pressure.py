@@ -255,8 +255,10 @@ class PressureSolver:
                 sh = grid_shifts(shapes[lvl])
                 meta.append([offsets[lvl - small], *shapes[lvl], (shapes[lvl][2] + 1) // 2, sh[0], sh[1], sh[2]])
             self._small_meta = wp.array(meta, dtype=wp.int32, device=dev)
-            self._small_h2 = wp.array([(self.dx * 2.0**lvl) ** 2 for lvl in range(small, len(shapes))],
-                                      dtype=float, device=dev)
+            # h^2 and 1/h^2 per level exactly as the per-level launches get them (float64 -> float32)
+            hs = [self.dx * 2.0**lvl for lvl in range(small, len(shapes))]
+            self._small_h2 = wp.array([h * h for h in hs], dtype=float, device=dev)
+            self._small_inv_h2 = wp.array([1.0 / (h * h) for h in hs], dtype=float, device=dev)
         self.levels: list[_Level] = []
         """The multigrid hierarchy, finest first."""
         for lvl, s in enumerate(shapes):
@@ -506,7 +508,7 @@ class PressureSolver:
                 K.vcycle_small,
                 dim=[1],
                 inputs=[bufs["x"], bufs["b"], bufs["tmp"], bufs["diag"], self._small_meta, self._small_h2,
-                        len(levels) - bottom, self.smoothing_sweeps, self.coarse_sweeps,
+                        self._small_inv_h2, len(levels) - bottom, self.smoothing_sweeps, self.coarse_sweeps,
                         self._fold_lo, self._fold_hi],
                 block_dim=BLOCK_DIM,
                 device=self.device,

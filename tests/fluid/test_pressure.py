@@ -330,18 +330,20 @@ def test_preconditioner_symmetric_positive(device, boundary):
     assert np.linalg.eigvalsh(0.5 * (mf + mf.T)).min() > 0.0
 
 
-@pytest.mark.parametrize("shape,boundary", [((32, 32, 32), MIXED), ((37, 20, 29), CLOSED), ((5, 6, 4), MIXED)],
+@pytest.mark.parametrize("shape,boundary,dx", [((32, 32, 32), MIXED, 1.0 / 11.0), ((37, 20, 29), CLOSED, 0.01),
+                                               ((5, 6, 4), MIXED, 1.0 / 63.0)],
                          ids=["cube-mixed", "odd-closed", "coarsest-only"])
-def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boundary):
+def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boundary, dx):
     """The V-cycle's small levels run as one block (kernels_pressure.vcycle_small) give exactly
-    the z of the per-level launches, and a solve the same iterations and pressure."""
+    the z of the per-level launches, and a solve the same iterations and pressure (cell sizes
+    whose 1/h^2 rounds differently in float32 and float64 included)."""
     solid = obstacle(shape)
     rng = np.random.default_rng(5)
     r = rng.standard_normal(shape).astype(np.float32) * (solid <= 0.5)
     s = wp.array(solid, dtype=float, device=device)
     out = []
     for cells in (4096, 0):
-        ps = PressureSolver(shape, 0.01, boundary, device=device, small_level_cells=cells)
+        ps = PressureSolver(shape, dx, boundary, device=device, small_level_cells=cells)
         assert (ps.small_level is None) == (cells == 0)
         z = wp.zeros(shape, dtype=float, device=device)
         ps.apply_preconditioner(wp.array(r, dtype=float, device=device), z, s)
