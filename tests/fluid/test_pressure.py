@@ -347,6 +347,11 @@ def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boun
         assert (ps.small_level is None) == (cells == 0)
         z = wp.zeros(shape, dtype=float, device=device)
         ps.apply_preconditioner(wp.array(r, dtype=float, device=device), z, s)
+        # the V-cycle has no atomics: a second application must repeat the first bit for bit
+        # (on a GPU a missing barrier in the one-block levels would show here as a race)
+        z2 = wp.zeros(shape, dtype=float, device=device)
+        ps.apply_preconditioner(wp.array(r, dtype=float, device=device), z2, s)
+        np.testing.assert_array_equal(z.numpy(), z2.numpy())
         p = wp.zeros(shape, dtype=float, device=device)
         ps.solve(wp.array(r, dtype=float, device=device), s, p)
         out.append((z.numpy(), ps.stats()["iterations"], p.numpy()))
