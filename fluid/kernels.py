@@ -50,6 +50,16 @@ def face_offset(comp: int) -> wp.vec3:
     return wp.vec3(0.5, 0.5, 0.0)
 
 
+@wp.func
+def face_sides(c: wp.vec3i, comp: int, n: int):
+    """The two cells beside face c of component ``comp`` (n cells along that axis): the low-side
+    cell q = c - e_comp, and both sides clamped into the grid (qa: q, or c at a == 0; ca: c, or q
+    at a == n), so that a kernel can load both before it tests which side exists."""
+    q = c - axis_unit(comp)
+    a = c[comp]
+    return q, wp.where(a > 0, q, c), wp.where(a < n, c, q)
+
+
 # ------------------------------------------------------------------------------------------------
 # interpolation
 
@@ -637,15 +647,12 @@ def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=floa
     of its own to impose it."""
     c = decode(wp.tid(), f_in.shape[1], f_in.shape[2])
     n = force.shape[comp]
-    d = axis_unit(comp)
     a = c[comp]
     # every load issued before the tests (a dependent load waits for the one before it). On an
     # H100 at 256^3 this ran 0.52 -> 0.41 ms a component timed alone on the scene's arrays
     # (docs/bench/h100_variants_3.txt), but inside the benchmark's substep the three launches
     # take the same time as before (1.544 -> 1.542 ms, docs/bench/h100_ab_7_*.txt): not a gain there
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
+    q, qa, ca = face_sides(c, comp, n)
     fq = force[qa[0], qa[1], qa[2]]
     fc = force[ca[0], ca[1], ca[2]]
     acc = wp.where(a > 0, fq, 0.0) + wp.where(a < n, fc, 0.0)
@@ -664,12 +671,9 @@ def face_boundary(value: float, solid: wp.array3d(dtype=float), solid_velocity: 
     wall; on a face touching a solid cell the solid's normal velocity (the mean over the solid
     cells beside the face); ``value`` elsewhere."""
     n = solid.shape[comp]
-    d = axis_unit(comp)
     a = c[comp]
     # both solid loads issued at once (see apply_face_force); an off-grid side loads the other
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
+    q, qa, ca = face_sides(c, comp, n)
     sq = solid[qa[0], qa[1], qa[2]]
     sc = solid[ca[0], ca[1], ca[2]]
     in_q = a > 0 and sq > 0.5
@@ -765,14 +769,11 @@ def pressure_correct_face(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float)
     (ghost pressure 0 outside); coef = dt / (rho dx). Wall and solid faces are left as set."""
     c = decode(wp.tid(), f.shape[1], f.shape[2])
     n = p.shape[comp]
-    d = axis_unit(comp)
     a = c[comp]
     # every load issued before the tests (see apply_face_force; alone 0.32 -> 0.20 ms a component
     # at 256^3 on an H100, in the substep unchanged); an off-grid side loads the other side's cell
     # and is selected away
-    q = c - d
-    qa = wp.where(a > 0, q, c)
-    ca = wp.where(a < n, c, q)
+    q, qa, ca = face_sides(c, comp, n)
     sq = solid[qa[0], qa[1], qa[2]]
     sc = solid[ca[0], ca[1], ca[2]]
     pq = p[qa[0], qa[1], qa[2]]
