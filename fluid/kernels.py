@@ -131,6 +131,77 @@ def sample_velocity(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: w
 
 
 @wp.func
+def bilerp_xy(f: wp.array3d(dtype=float), x: float, y: float, k: int) -> float:
+    """``lerp_clamped(f, x, y, k)`` for an integer k inside the array, the same value with half
+    the loads: the z fraction is 0 (or 1 at the last layer), so its other four corners drop out."""
+    sx = f.shape[0]
+    sy = f.shape[1]
+    x = wp.clamp(x, 0.0, float(sx - 1))
+    y = wp.clamp(y, 0.0, float(sy - 1))
+    i = wp.min(int(x), sx - 2)
+    j = wp.min(int(y), sy - 2)
+    fx = x - float(i)
+    return wp.lerp(wp.lerp(f[i, j, k], f[i + 1, j, k], fx), wp.lerp(f[i, j + 1, k], f[i + 1, j + 1, k], fx),
+                   y - float(j))
+
+
+@wp.func
+def bilerp_xz(f: wp.array3d(dtype=float), x: float, j: int, z: float) -> float:
+    """``lerp_clamped(f, x, j, z)`` for an integer j inside the array (as ``bilerp_xy``)."""
+    sx = f.shape[0]
+    sz = f.shape[2]
+    x = wp.clamp(x, 0.0, float(sx - 1))
+    z = wp.clamp(z, 0.0, float(sz - 1))
+    i = wp.min(int(x), sx - 2)
+    k = wp.min(int(z), sz - 2)
+    fx = x - float(i)
+    return wp.lerp(wp.lerp(f[i, j, k], f[i + 1, j, k], fx), wp.lerp(f[i, j, k + 1], f[i + 1, j, k + 1], fx),
+                   z - float(k))
+
+
+@wp.func
+def bilerp_yz(f: wp.array3d(dtype=float), i: int, y: float, z: float) -> float:
+    """``lerp_clamped(f, i, y, z)`` for an integer i inside the array (as ``bilerp_xy``)."""
+    sy = f.shape[1]
+    sz = f.shape[2]
+    y = wp.clamp(y, 0.0, float(sy - 1))
+    z = wp.clamp(z, 0.0, float(sz - 1))
+    j = wp.min(int(y), sy - 2)
+    k = wp.min(int(z), sz - 2)
+    fy = y - float(j)
+    return wp.lerp(wp.lerp(f[i, j, k], f[i, j + 1, k], fy), wp.lerp(f[i, j, k + 1], f[i, j + 1, k + 1], fy),
+                   z - float(k))
+
+
+@wp.func
+def cell_centre_velocity(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                         i: int, j: int, k: int) -> wp.vec3:
+    """``sample_velocity`` at the centre of cell (i, j, k), the same value from 6 loads instead
+    of 24: there every fraction but the own axis' 0.5 is 0, so the trilinear stencils reduce to
+    the two faces of the cell per axis (lerp(a, b, 0) = a exactly: a*(1-t) + b*t)."""
+    return wp.vec3(wp.lerp(u[i, j, k], u[i + 1, j, k], 0.5), wp.lerp(v[i, j, k], v[i, j + 1, k], 0.5),
+                   wp.lerp(w[i, j, k], w[i, j, k + 1], 0.5))
+
+
+@wp.func
+def face_centre_velocity(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                         c: wp.vec3i, comp: int) -> wp.vec3:
+    """``sample_velocity`` at face c of component ``comp``, the same value from 9 loads instead of
+    24: the own component is the face's value, the other two are bilinear in a plane."""
+    i = c[0]
+    j = c[1]
+    k = c[2]
+    fi = float(i)
+    fj = float(j)
+    fk = float(k)
+    if comp == 0:
+        return wp.vec3(u[i, j, k], bilerp_xy(v, fi - 0.5, fj + 0.5, k), bilerp_xz(w, fi - 0.5, j, fk + 0.5))
+    if comp == 1:
+        return wp.vec3(bilerp_xy(u, fi + 0.5, fj - 0.5, k), v[i, j, k], bilerp_yz(w, i, fj - 0.5, fk + 0.5))
+    return wp.vec3(bilerp_xz(u, fi + 0.5, j, fk - 0.5), bilerp_yz(v, i, fj + 0.5, fk - 0.5), w[i, j, k])
+
+
+@wp.func
 def ghost_index(c: int, n: int, open_lo: int, open_hi: int) -> int:
     """Cell index along one axis, clamped at a wall; -1 marks the ambient air beyond an open face."""
     if c < 0:
@@ -145,20 +216,21 @@ def ghost_index(c: int, n: int, open_lo: int, open_hi: int) -> int:
 
 
 @wp.func
-def stencil4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
-             a3: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), p: wp.vec3,
+def stencil4(a: wp.array3d(dtype=wp.vec4), solid: wp.array3d(dtype=float), p: wp.vec3,
              open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4, fallback: wp.vec4):
-    """(value, min, max) of four cell-centred scalars at cell-index position ``p`` (vec4 each).
+    """(value, min, max) of four cell-centred scalars, packed per cell in ``a`` (``pack4``), at
+    cell-index position ``p`` (vec4 each).
 
     Trilinear over the fluid cells only: solid corners drop out and the weights are renormalised
     (the fields are extended into solids by their fluid neighbours, a Neumann condition), so the
     backtrace never picks up values from inside a solid. Beyond an open domain face the ghost
     cells hold ``ambient`` (inflow of ambient air); at a wall the last cell is repeated. Where
-    every corner is solid, ``fallback`` is returned. The weights are computed once for all four.
+    every corner is solid, ``fallback`` is returned. The weights are computed once for all four,
+    and a corner's four values are one 16-byte load.
     """
-    nx = a0.shape[0]
-    ny = a0.shape[1]
-    nz = a0.shape[2]
+    nx = a.shape[0]
+    ny = a.shape[1]
+    nz = a.shape[2]
     gx = wp.clamp(p[0] - 0.5, -1.0, float(nx))
     gy = wp.clamp(p[1] - 0.5, -1.0, float(ny))
     gz = wp.clamp(p[2] - 0.5, -1.0, float(nz))
@@ -191,8 +263,7 @@ def stencil4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.ar
         lj = wp.max(cj, 0)
         lk = wp.max(ck, 0)
         fluid = solid[li, lj, lk] <= 0.5
-        val = wp.vec4(a0[li, lj, lk], a1[li, lj, lk], a2[li, lj, lk], a3[li, lj, lk])
-        sample = wp.where(ghost, ambient, val)
+        sample = wp.where(ghost, ambient, a[li, lj, lk])
         if wgt > 0.0 and (ghost or fluid):
             acc += wgt * sample
             wsum += wgt
@@ -207,16 +278,28 @@ def stencil4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.ar
 # advection
 
 @wp.kernel
+def pack4(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
+          a3: wp.array3d(dtype=float), out: wp.array3d(dtype=wp.vec4)):
+    """out = (a0, a1, a2, a3) per cell: the four advected scalars side by side, so that each
+    corner of the advection stencils is one 16-byte load instead of four scattered ones."""
+    c = decode(wp.tid(), out.shape[1], out.shape[2])
+    i = c[0]
+    j = c[1]
+    k = c[2]
+    out[i, j, k] = wp.vec4(a0[i, j, k], a1[i, j, k], a2[i, j, k], a3[i, j, k])
+
+
+@wp.kernel
 def trace_kernel(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
-                 dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3), offset: wp.vec3,
+                 dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3), comp: int,
                  dtdx: float, both: int):
-    """RK2 (midpoint) trace of grid point (i, j, k) + offset: ``dep`` = departure point after
-    ``dt`` (backward in time); with ``both`` = 1 also ``fwd`` = the point reached forward in
+    """RK2 (midpoint) trace of face (i, j, k) of component ``comp``: ``dep`` = departure point
+    after ``dt`` (backward in time); with ``both`` = 1 also ``fwd`` = the point reached forward in
     time (MacCormack's reverse step). The first velocity sample is shared."""
     tid = wp.tid()
     c = decode(tid, dep.shape[1], dep.shape[2])
-    p = wp.vec3(float(c[0]), float(c[1]), float(c[2])) + offset
-    v0 = sample_velocity(u, v, w, p)
+    p = wp.vec3(float(c[0]), float(c[1]), float(c[2])) + face_offset(comp)
+    v0 = face_centre_velocity(u, v, w, c, comp)
     v1 = sample_velocity(u, v, w, p - (0.5 * dtdx) * v0)
     dep[c[0], c[1], c[2]] = p - dtdx * v1
     if both == 1:
@@ -233,63 +316,64 @@ ADVECT_MAX_REGISTERS = 128
 
 @wp.kernel(cuda_max_registers=ADVECT_MAX_REGISTERS)
 def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
-                        a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
-                        a3: wp.array3d(dtype=float), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
-                        o2: wp.array3d(dtype=float), o3: wp.array3d(dtype=float),
+                        a: wp.array3d(dtype=wp.vec4), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
+                        o2: wp.array3d(dtype=float), o3: wp.array3d(dtype=float), hat: wp.array3d(dtype=wp.vec4),
                         dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
                         solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
                         dtdx: float, store: int):
-    """The RK2 trace of each cell centre (as ``trace_kernel``) and the semi-Lagrangian step of
-    four cell-centred scalars a* -> o* in one launch. ``store`` = 1 also writes
-    the departure point ``dep`` and the forward point ``fwd`` (for ``advect_cells_mc2``, the
-    second MacCormack pass); 0 writes neither. Solid cells keep their value."""
+    """The RK2 trace of each cell centre and the semi-Lagrangian step of four cell-centred
+    scalars (packed in ``a``, ``pack4``) in one launch. ``store`` = 0 writes the result to
+    o0..o3; ``store`` = 1 writes it packed to ``hat`` together with the departure point ``dep``
+    and the forward point ``fwd`` (for ``advect_cells_mc2``, the second MacCormack pass). Solid
+    cells keep their value. The first velocity sample, at the cell centre, reads the cell's six
+    faces (``cell_centre_velocity``)."""
     tid = wp.tid()
-    c = decode(tid, a0.shape[1], a0.shape[2])
+    c = decode(tid, a.shape[1], a.shape[2])
     i = c[0]
     j = c[1]
     k = c[2]
     p = wp.vec3(float(i), float(j), float(k)) + wp.vec3(0.5, 0.5, 0.5)
-    v0 = sample_velocity(u, v, w, p)
+    v0 = cell_centre_velocity(u, v, w, i, j, k)
     v1 = sample_velocity(u, v, w, p - (0.5 * dtdx) * v0)
     back = p - dtdx * v1
+    own = a[i, j, k]
+    val = own
+    if solid[i, j, k] <= 0.5:
+        val, lo, hi = stencil4(a, solid, back, open_lo, open_hi, ambient, own)
     if store == 1:
         v2 = sample_velocity(u, v, w, p + (0.5 * dtdx) * v0)
         dep[i, j, k] = back
         fwd[i, j, k] = p + dtdx * v2
-    own = wp.vec4(a0[i, j, k], a1[i, j, k], a2[i, j, k], a3[i, j, k])
-    val = own
-    if solid[i, j, k] <= 0.5:
-        val, lo, hi = stencil4(a0, a1, a2, a3, solid, back, open_lo, open_hi, ambient, own)
-    o0[i, j, k] = val[0]
-    o1[i, j, k] = val[1]
-    o2[i, j, k] = val[2]
-    o3[i, j, k] = val[3]
+        hat[i, j, k] = val
+    else:
+        o0[i, j, k] = val[0]
+        o1[i, j, k] = val[1]
+        o2[i, j, k] = val[2]
+        o3[i, j, k] = val[3]
 
 
 @wp.kernel(cuda_max_registers=ADVECT_MAX_REGISTERS)
-def advect_cells_mc2(a0: wp.array3d(dtype=float), a1: wp.array3d(dtype=float), a2: wp.array3d(dtype=float),
-                     a3: wp.array3d(dtype=float), h0: wp.array3d(dtype=float), h1: wp.array3d(dtype=float),
-                     h2: wp.array3d(dtype=float), h3: wp.array3d(dtype=float),
+def advect_cells_mc2(a: wp.array3d(dtype=wp.vec4), h: wp.array3d(dtype=wp.vec4),
                      o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float), o2: wp.array3d(dtype=float),
                      o3: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
                      solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
                      use_mc: wp.vec4):
     """The second MacCormack pass (Selle et al. 2008), the reverse step and the clamped
-    correction in one launch: b = the semi-Lagrangian step of the forward result h* from the
-    forward point, o = clamp(h + (a - b)/2, range of the stencil of a at the departure point) for
-    the fields with use_mc = 1, o = h for the others. The reverse step needs no array of its
-    own: b is interpolated where the correction needs it."""
+    correction in one launch: b = the semi-Lagrangian step of the packed forward result h from
+    the forward point, o = clamp(h + (a - b)/2, range of the stencil of a at the departure point)
+    for the fields with use_mc = 1, o = h for the others (a packed by ``pack4``). The reverse step
+    needs no array of its own: b is interpolated where the correction needs it."""
     tid = wp.tid()
-    c = decode(tid, a0.shape[1], a0.shape[2])
+    c = decode(tid, a.shape[1], a.shape[2])
     i = c[0]
     j = c[1]
     k = c[2]
-    own = wp.vec4(a0[i, j, k], a1[i, j, k], a2[i, j, k], a3[i, j, k])
+    own = a[i, j, k]
     res = own
     if solid[i, j, k] <= 0.5:
-        hat = wp.vec4(h0[i, j, k], h1[i, j, k], h2[i, j, k], h3[i, j, k])
-        bar, blo, bhi = stencil4(h0, h1, h2, h3, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)
-        val, lo, hi = stencil4(a0, a1, a2, a3, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
+        hat = h[i, j, k]
+        bar, blo, bhi = stencil4(h, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)
+        val, lo, hi = stencil4(a, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
         corr = wp.min(wp.max(hat + 0.5 * (own - bar), lo), hi)
         res = hat + wp.cw_mul(use_mc, corr - hat)
     o0[i, j, k] = res[0]
@@ -318,7 +402,7 @@ def advect_face_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w
     c = decode(tid, f_in.shape[1], f_in.shape[2])
     off = face_offset(comp)
     p = wp.vec3(float(c[0]), float(c[1]), float(c[2])) + off
-    v0 = sample_velocity(u, v, w, p)
+    v0 = face_centre_velocity(u, v, w, c, comp)
     v1 = sample_velocity(u, v, w, p - (0.5 * dtdx) * v0)
     q = p - dtdx * v1 - off
     f_out[c[0], c[1], c[2]] = lerp_clamped(f_in, q[0], q[1], q[2])

@@ -49,9 +49,6 @@ def _face_shapes(shape):
     return ((nx + 1, ny, nz), (nx, ny + 1, nz), (nx, ny, nz + 1))
 
 
-_FACE_OFFSETS = (wp.vec3(0.0, 0.5, 0.5), wp.vec3(0.5, 0.0, 0.5), wp.vec3(0.5, 0.5, 0.0))
-
-
 def _check_scheme(scheme):
     if scheme not in ("semi_lagrangian", "maccormack"):
         raise ValueError(f"advection scheme {scheme!r} must be 'semi_lagrangian' or 'maccormack'")
@@ -72,8 +69,10 @@ class _Advector:
         (MacCormack; the semi-Lagrangian step traces inside its kernel)."""
         self.dep_cell_fwd = wp.zeros(grid.shape, dtype=wp.vec3, device=device) if cell_mc else None
         """Forward-traced points of the cell centres (MacCormack's reverse step)."""
-        self.cell_hat = [z3(grid.shape) for _ in range(4)] if cell_mc else None
-        """Forward semi-Lagrangian results of the four fields (MacCormack)."""
+        self.packed = wp.zeros(grid.shape, dtype=wp.vec4, device=device)
+        """The four advected fields packed per cell (``kernels.pack4``), shape (nx, ny, nz), vec4."""
+        self.cell_hat = wp.zeros(grid.shape if cell_mc else (1, 1, 1), dtype=wp.vec4, device=device)
+        """Forward semi-Lagrangian results of the four fields, packed (MacCormack)."""
         fs = _face_shapes(grid.shape)
         # the semi-Lagrangian velocity traces each face inside its advection kernel
         self.dep_face = [wp.zeros(s, dtype=wp.vec3, device=device) for s in fs] if face_mc else None
@@ -84,21 +83,22 @@ class _Advector:
     def cells(self, u, v, w, dtdx, ins, outs, schemes, solid, ambients):
         """Advect four cell-centred fields ins -> outs with the MAC velocity (u, v, w) at the start
         of the step; ``schemes`` and ``ambients`` (inflow value through open faces) per field.
-        Semi-Lagrangian only: one launch (trace and step). With a MacCormack field: two, the
-        forward step (storing the departure and forward points) and the reverse step with the
-        clamped correction."""
+        The four fields are first packed per cell (``kernels.pack4``). Then, semi-Lagrangian only:
+        one launch (trace and step); with a MacCormack field: two, the forward step (storing the
+        departure and forward points) and the reverse step with the clamped correction."""
         lo, hi, d = self.open_lo, self.open_hi, self.device
         amb = wp.vec4(*[float(a) for a in ambients])
         mc = [1.0 if sc == "maccormack" else 0.0 for sc in schemes]
+        a, hat = self.packed, self.cell_hat
+        _launch(K.pack4, a, [*ins, a], d)
         if not any(mc):
-            _launch(K.advect_cells_traced, ins[0], [u, v, w, *ins, *outs, self.dep_cell, self.dep_cell, solid, lo, hi,
-                                                    amb, dtdx, 0], d)
+            _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.dep_cell, self.dep_cell, solid, lo, hi,
+                                               amb, dtdx, 0], d)
             return
-        hat = self.cell_hat
-        _launch(K.advect_cells_traced, ins[0], [u, v, w, *ins, *hat, self.dep_cell, self.dep_cell_fwd, solid, lo, hi,
-                                                amb, dtdx, 1], d)
-        _launch(K.advect_cells_mc2, ins[0], [*ins, *hat, *outs, self.dep_cell, self.dep_cell_fwd, solid, lo, hi, amb,
-                                             wp.vec4(*mc)], d)
+        _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.dep_cell, self.dep_cell_fwd, solid, lo, hi,
+                                           amb, dtdx, 1], d)
+        _launch(K.advect_cells_mc2, a, [a, hat, *outs, self.dep_cell, self.dep_cell_fwd, solid, lo, hi, amb,
+                                        wp.vec4(*mc)], d)
 
     def velocity(self, u, v, w, outs, dtdx, scheme):
         """Self-advection of the MAC velocity (u, v, w) -> outs."""
@@ -111,7 +111,7 @@ class _Advector:
             return
         for c in range(3):
             _launch(K.trace_kernel, self.dep_face[c],
-                    [u, v, w, self.dep_face[c], self.dep_face_fwd[c], _FACE_OFFSETS[c], dtdx, 1], d)
+                    [u, v, w, self.dep_face[c], self.dep_face_fwd[c], c, dtdx, 1], d)
         for c in range(3):
             f = comps[c]
             hat, bar = self.face_hat[c], self.face_bar[c]

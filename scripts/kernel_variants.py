@@ -6,13 +6,16 @@ kernel change is chosen by measurement (docs/performance.md). Not part of the pa
 For each resolution it builds the benchmark's coupled match scene (sim/bench.py), runs a few
 substeps, then times on the scene's own arrays, in one process and on one device:
 
-* the cell advection (MacCormack, four fields): the solver's two fused kernels (register cap 128)
-  against the same kernels uncapped;
-* the face advection (semi-Lagrangian, one component) as it is and with a register cap;
-* the solver's true-residual reduction (``residual_norm``, cap 48) against it uncapped, and
-  ``matvec_dot``;
-* the finest level's restriction, prolongation and first smoothing sweep with register caps;
-* the benchmark's Poisson solve with the V-cycle's small levels in one launch or not.
+* ``cells``: the cell advection (MacCormack, four fields packed per cell by ``pack4``): the
+  solver's two kernels (register cap 128) against other caps and none;
+* ``face``: the face advection (semi-Lagrangian, one component) as it is and with register caps;
+* ``cg``: the solver's true-residual reduction (``residual_norm``, cap 48) against it uncapped,
+  and ``matvec_dot``;
+* ``mg``: the finest level's restriction, prolongation and first smoothing sweep with caps;
+* ``poisson``: the benchmark's Poisson solve with solver options (``POISSON_OPTIONS``: the small
+  levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs).
+
+``--parts`` picks among them (default all).
 
 Earlier rounds, whose winners the solver now has: docs/bench/h100_variants_1.txt (register caps of
 the cell advection, loads before the activity test in the solver's stencils),
@@ -77,7 +80,7 @@ def gpu_ms(fn, device, count):
             "kernels": {k: {"median_ms": statistics.median(v), "launches": len(v) / count} for k, v in per.items()}}
 
 
-def run(res, device, count, log):
+def run(res, device, count, log, parts):
     from sim.bench import match_scene
     from sim.simulation import Simulation
 
@@ -98,7 +101,8 @@ def run(res, device, count, log):
     shape = f.grid.shape
     n = shape[0] * shape[1] * shape[2]
     z3 = lambda: wp.zeros(shape, dtype=float, device=device)  # noqa: E731
-    hat = [z3() for _ in range(4)]
+    packed = wp.zeros(shape, dtype=wp.vec4, device=device)
+    hat = wp.zeros(shape, dtype=wp.vec4, device=device)
     out = [z3() for _ in range(4)]
     dep = wp.zeros(shape, dtype=wp.vec3, device=device)
     fwd = wp.zeros(shape, dtype=wp.vec3, device=device)
@@ -107,14 +111,19 @@ def run(res, device, count, log):
 
     def fused(kt, km):
         def go():
-            wp.launch(kt, n, [u, v, w, *ins, *hat, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1], device=device)
-            wp.launch(km, n, [*ins, *hat, *out, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
+            wp.launch(K.pack4, n, [*ins, packed], device=device)
+            wp.launch(kt, n, [u, v, w, packed, *out, hat, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1],
+                      device=device)
+            wp.launch(km, n, [packed, hat, *out, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
                       device=device)
         return go
 
     reference = None
-    for name, fn in [("cells fused (solver)", fused(K.advect_cells_traced, K.advect_cells_mc2)),
-                     ("cells fused regs uncapped", fused(capped(K.advect_cells_traced, 0), capped(K.advect_cells_mc2, 0)))]:
+    cells = [("cells packed (solver, cap 128)", fused(K.advect_cells_traced, K.advect_cells_mc2))]
+    if "cells" in parts:
+        cells += [(f"cells packed regs {r}", fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
+                  for r in (0, 64, 80, 96, 112, 160)]
+    for name, fn in cells:
         t = gpu_ms(fn, device, count)
         res_out = np.stack([o.numpy() for o in out])
         if reference is None:
@@ -124,13 +133,17 @@ def run(res, device, count, log):
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms  (diff {t['max_abs_diff']:.3g})")
 
     fout = wp.zeros_like(u)
-    for r in (None, 32):
+    for r in ((None, 32, 48, 64) if "face" in parts else (None,)):
         kern = capped(K.advect_face_traced, r)
         t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
         rec["variants"][f"face u regs {r}"] = t
         log(f"{res}^3 face u regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
 
     ps = f.pressure_solver
+    if "cg" not in parts and "mg" not in parts:
+        if "poisson" in parts:
+            rec["poisson"] = poisson(res, device, log)
+        return rec
     lev = ps.levels[0]
     x = wp.array(np.random.default_rng(1).standard_normal(n).astype(np.float32) * lev.mask.numpy(), device=device)
     xlo = wp.array(np.random.default_rng(2).standard_normal(n).astype(np.float32) * 1e-7 * lev.mask.numpy(),
@@ -196,14 +209,26 @@ def poisson(res, device, log):
     from sim.bench import bench_poisson
 
     out = {}
-    for cells in (0, 64, 512, 4096):
-        r = bench_poisson(wp, res, device, 1e-5, 7, small_level_cells=cells)
+    for opts in POISSON_OPTIONS:
+        r = bench_poisson(wp, res, device, 1e-5, 7, **opts)
         launches = r["kernel_profile"]["launches"] if r["kernel_profile"] else None
-        out[str(cells)] = {"ms": r["ms"], "iterations": r["iterations"], "residual": r["true_residual"],
-                           "launches_per_solve": launches}
-        log(f"{res}^3 poisson small_level_cells {cells}: {r['ms']:.3f} ms, {r['iterations']} it, true residual "
+        key = ",".join(f"{k}={v}" for k, v in opts.items())
+        out[key] = {"ms": r["ms"], "iterations": r["iterations"], "residual": r["true_residual"],
+                    "launches_per_solve": launches}
+        log(f"{res}^3 poisson {key}: {r['ms']:.3f} ms, {r['iterations']} it, true residual "
             f"{r['true_residual']:.2g}, launches {launches}")
     return out
+
+
+#: solver options of the Poisson variants (``PressureSolver`` keywords)
+POISSON_OPTIONS = (
+    {"small_level_cells": 0},
+    {"small_level_cells": 512},
+    {"small_level_cells": 512, "smoothing_sweeps": 1},
+    {"small_level_cells": 512, "smoothing_sweeps": 3},
+    {"small_level_cells": 512, "smoothing_sweeps": 4},
+    {"small_level_cells": 512, "coarse_sweeps": 1},
+)
 
 
 def main(argv=None):
@@ -212,12 +237,14 @@ def main(argv=None):
     ap.add_argument("--res", default="128,256")
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--parts", default="cells,face,cg,mg,poisson",
+                    help="which variants to time: cells (advection caps), face, cg, mg, poisson")
     a = ap.parse_args(argv)
     wp.init()
     dev = wp.get_device(a.device)
     out = {"device": dev.name, "warp": wp.__version__, "runs": []}
     for r in [int(s) for s in a.res.split(",")]:
-        out["runs"].append(run(r, a.device, a.count, lambda m: print(m, flush=True)))
+        out["runs"].append(run(r, a.device, a.count, lambda m: print(m, flush=True), set(a.parts.split(","))))
         if a.json:
             with open(a.json, "w") as fh:
                 json.dump(out, fh, indent=1)

@@ -4,6 +4,7 @@ import pytest
 import warp as wp
 
 from fluid import FluidGrid
+from fluid import kernels as K
 from fluid.solver import advect_scalar, advect_velocity, project
 
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
@@ -102,3 +103,39 @@ def test_backtrace_does_not_sample_solids(device):
     a = f.numpy()
     np.testing.assert_allclose(a[solid < 0.5], 300.0, rtol=1e-6)
     np.testing.assert_allclose(a[solid > 0.5], 2000.0)  # solid cells keep their value
+
+
+@wp.kernel
+def _first_samples(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
+                   comp: int, general: wp.array3d(dtype=wp.vec3), exact: wp.array3d(dtype=wp.vec3)):
+    """Velocity at each cell centre (comp -1) or face of component comp: the general trilinear
+    sample and the advection kernels' shortcut."""
+    i, j, k = wp.tid()
+    c = wp.vec3i(i, j, k)
+    if comp < 0:
+        general[i, j, k] = K.sample_velocity(u, v, w, wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5))
+        exact[i, j, k] = K.cell_centre_velocity(u, v, w, i, j, k)
+    else:
+        p = wp.vec3(float(i), float(j), float(k)) + K.face_offset(comp)
+        general[i, j, k] = K.sample_velocity(u, v, w, p)
+        exact[i, j, k] = K.face_centre_velocity(u, v, w, c, comp)
+
+
+def test_first_velocity_sample_shortcut_is_bitwise_the_trilinear_sample(device):
+    # the trace's first sample at a cell centre (6 loads) or a face (9 loads) must be the very
+    # value the clamped trilinear sample (24 loads) gives, boundary cells and faces included
+    shape = (5, 4, 6)
+    rng = np.random.default_rng(7)
+    nx, ny, nz = shape
+    u, v, w = (wp.array(rng.standard_normal(s).astype(np.float32), device=device)
+               for s in ((nx + 1, ny, nz), (nx, ny + 1, nz), (nx, ny, nz + 1)))
+    for comp, dims in ((-1, shape), (0, u.shape), (1, v.shape), (2, w.shape)):
+        general = wp.zeros(dims, dtype=wp.vec3, device=device)
+        exact = wp.zeros(dims, dtype=wp.vec3, device=device)
+        wp.launch(_first_samples, dim=dims, inputs=[u, v, w, comp, general, exact], device=device)
+        g, e = general.numpy(), exact.numpy()
+        assert np.array_equal(g, e), f"comp {comp}: max diff {np.max(np.abs(g - e))}"
+        # and it is the mean of the two faces for the own axis at a cell centre
+        if comp < 0:
+            un = u.numpy()
+            assert np.allclose(e[..., 0], 0.5 * (un[:-1] + un[1:]), rtol=0, atol=1e-6)
