@@ -137,6 +137,7 @@ class Coupler:
                       [lat.deformed, cs.pose_R, cs.pose_v, self._f_dx, cs.aabb], device=self.device)
             sx, sy, sz = body.shape
             s_origin = wp.vec3(*[float(o) for o in body.origin])
+            cs.world_phi.fill_(3.0 * self._f_dx)  # the band; solid_geometry writes inside the bounds only
             wp.launch(K.solid_geometry, nx * ny * nz,
                       [self._f_origin, self._f_dx, nx, ny, nz, cs.pose_R, cs.pose_v, cs.aabb,
                        *tm.inverse_args(), cs.vertex_velocity,

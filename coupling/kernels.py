@@ -127,20 +127,22 @@ def solid_geometry(
     world_phi: wp.array3d(dtype=float),
 ):
     """Step 1 of the substep: each fluid cell inside the deformed lattice's world bounds takes
-    occupancy (from phi at the inverse-mapped positions of 8 sub-cell points) and boundary velocity
-    (at its inverse-mapped centre)."""
+    occupancy (from phi at the inverse-mapped positions of 8 sub-cell points), boundary velocity
+    (at its inverse-mapped centre) and ``world_phi`` (the solid's level set there, at most
+    ``band``). Cells outside the bounds write nothing: the caller fills ``world_phi`` with
+    ``band`` and zeroes ``solid`` and ``solid_velocity`` before (coalesced fills)."""
     c = wp.tid()
     # i fastest on purpose: a warp then covers 32 cells along x, and only the cells inside the
     # lattice's bounds do the costly inverse mapping. Measured on an H100 at 256^3 with the match
-    # along x: 0.72 ms this way, 3.2 ms with k fastest (coalesced writes of world_phi, but warps
-    # that straddle the thin bounds across z, at 158 registers a thread and 4 % occupancy)
+    # along x: 0.72 ms this way, 3.2 ms with k fastest (warps that straddle the thin bounds across
+    # z, at 158 registers a thread and 4 % occupancy). In this order a write is one sector per
+    # cell, so the cells outside the bounds (almost all) write nothing
     i = c % nx
     j = (c // nx) % ny
     k = c // (nx * ny)
     x = f_origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f_dx
     lo = aabb[0]
     hi = aabb[1]
-    world_phi[i, j, k] = band
     if x[0] < lo[0] or x[1] < lo[1] or x[2] < lo[2] or x[0] > hi[0] or x[1] > hi[1] or x[2] > hi[2]:
         return
     R = pose_R[0]
