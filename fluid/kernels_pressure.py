@@ -680,28 +680,46 @@ def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int,
 # of their own), and c the cell's index within the level.
 
 @wp.func
+def _pair(t: int, ny: int, half_nz: int, sh: wp.vec3i) -> wp.vec3i:
+    """(i, j, kk) of thread t of a launch over nx * ny * ceil(nz/2) threads, one per pair of cells
+    (i, j, 2kk) and (i, j, 2kk + 1) along k: one red and one black cell (red: (i+j+k) even), or a
+    single cell at the end of an odd k axis. Shifts and masks when ``sh`` has them (``_decode_fast``)."""
+    if sh[0] >= 0:
+        row = t >> sh[2]
+        return wp.vec3i(row >> sh[1], row & (ny - 1), t & (half_nz - 1))
+    row = t // half_nz
+    i = row // ny
+    return wp.vec3i(i, row - i * ny, t - row * half_nz)
+
+
+@wp.func
 def _smooth_first_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
-                       o: int, c: int, nx: int, ny: int, nz: int, sh: wp.vec3i, h2: float):
-    """``smooth_first`` at cell c of the level at offset o. Branch-free: red and black cells sit
-    side by side in a warp, so both sides are computed and one selected, every load issued at
-    once (see residual_norm)."""
-    g = o + c
-    ijk = _decode_fast(c, ny, nz, sh)
-    i = ijk[0]
-    j = ijk[1]
-    k = ijk[2]
-    si = ny * nz
-    dc = float(diag[g])
-    bc = h2 * b[g]
-    s = (((((_first_red(b, diag, wp.where(i > 0, g - si, g), i > 0, h2)
-             + _first_red(b, diag, wp.where(i < nx - 1, g + si, g), i < nx - 1, h2))
-            + _first_red(b, diag, wp.where(j > 0, g - nz, g), j > 0, h2))
-           + _first_red(b, diag, wp.where(j < ny - 1, g + nz, g), j < ny - 1, h2))
-          + _first_red(b, diag, wp.where(k > 0, g - 1, g), k > 0, h2))
-         + _first_red(b, diag, wp.where(k < nz - 1, g + 1, g), k < nz - 1, h2))
-    red = ((i + j + k) & 1) == 0
-    v = wp.where(red, bc, bc + s) / wp.max(dc, 1.0)
-    x[g] = wp.where(dc > 0.0, v, 0.0)
+                       o: int, t: int, nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float):
+    """``smooth_first`` for thread t (one red-black pair of cells along k, ``_pair``) of the level
+    at offset o: the red cell gets h^2 b / n_c, the black cell (h^2 b + the sum of its six red
+    neighbours' new values) / n_c, those computed from their b and n_c (``_first_red``)."""
+    p = _pair(t, ny, half_nz, sh)
+    i = p[0]
+    j = p[1]
+    par = (i + j) & 1
+    row = o + (i * ny + j) * nz
+    kr = 2 * p[2] + par
+    if kr < nz:
+        x[row + kr] = _first_red(b, diag, row + kr, True, h2)
+    k = 2 * p[2] + 1 - par
+    if k < nz:
+        g = row + k
+        si = ny * nz
+        # loads before the activity test (see residual_norm)
+        dc = float(diag[g])
+        bc = h2 * b[g]
+        s = (((((_first_red(b, diag, wp.where(i > 0, g - si, g), i > 0, h2)
+                 + _first_red(b, diag, wp.where(i < nx - 1, g + si, g), i < nx - 1, h2))
+                + _first_red(b, diag, wp.where(j > 0, g - nz, g), j > 0, h2))
+               + _first_red(b, diag, wp.where(j < ny - 1, g + nz, g), j < ny - 1, h2))
+              + _first_red(b, diag, wp.where(k > 0, g - 1, g), k > 0, h2))
+             + _first_red(b, diag, wp.where(k < nz - 1, g + 1, g), k < nz - 1, h2))
+        x[g] = wp.where(dc > 0.0, (bc + s) / wp.max(dc, 1.0), 0.0)
 
 
 @wp.func
@@ -709,20 +727,10 @@ def _smooth_colour_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag
                         o: int, t: int, nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float,
                         colour: int):
     """``smooth_colour`` for thread t (one cell of the colour) of the level at offset o."""
-    i = int(0)
-    j = int(0)
-    kk = int(0)
-    if sh[0] >= 0:
-        kk = t & (half_nz - 1)
-        row = t >> sh[2]
-        i = row >> sh[1]
-        j = row & (ny - 1)
-    else:
-        row = t // half_nz
-        kk = t - row * half_nz
-        i = row // ny
-        j = row - i * ny
-    k = 2 * kk + ((i + j + colour) & 1)
+    p = _pair(t, ny, half_nz, sh)
+    i = p[0]
+    j = p[1]
+    k = 2 * p[2] + ((i + j + colour) & 1)
     if k < nz:
         g = o + (i * ny + j) * nz + k
         dc = float(diag[g])
@@ -734,14 +742,24 @@ def _smooth_colour_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag
 
 @wp.func
 def _residual_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
-                   r: wp.array(dtype=float), o: int, c: int, nx: int, ny: int, nz: int, sh: wp.vec3i,
-                   inv_h2: float):
-    """``residual`` at cell c of the level at offset o."""
-    g = o + c
-    ijk = _decode_fast(c, ny, nz, sh)  # loads before the activity test (see residual_norm)
-    dc = float(diag[g])
-    v = b[g] - inv_h2 * (dc * x[g] - _nsum(x, g, ijk[0], ijk[1], ijk[2], nx, ny, nz))
-    r[g] = wp.where(dc > 0.0, v, 0.0)
+                   r: wp.array(dtype=float), o: int, t: int, nx: int, ny: int, nz: int, half_nz: int,
+                   sh: wp.vec3i, inv_h2: float):
+    """``residual`` for thread t (one red-black pair of cells along k, ``_pair``) of the level at
+    offset o: the red cell's b - A x, and 0 for the black one."""
+    p = _pair(t, ny, half_nz, sh)
+    i = p[0]
+    j = p[1]
+    par = (i + j) & 1
+    row = o + (i * ny + j) * nz
+    k = 2 * p[2] + par
+    if k < nz:
+        g = row + k
+        dc = float(diag[g])  # loads before the activity test (see residual_norm)
+        v = b[g] - inv_h2 * (dc * x[g] - _nsum(x, g, i, j, k, nx, ny, nz))
+        r[g] = wp.where(dc > 0.0, v, 0.0)
+    kb = 2 * p[2] + 1 - par
+    if kb < nz:
+        r[row + kb] = 0.0
 
 
 @wp.func
@@ -775,7 +793,11 @@ def _restrict_cell(r_f: wp.array(dtype=float), o_f: int, diag_c: wp.array(dtype=
                 if fj >= 0 and fj < fy:
                     wj = _fold_weight(dj - 1, fj, fy, fold_lo[1], fold_hi[1])
                     base = o_f + (fi * fy + fj) * fz
-                    for dk in range(4):
+                    # only the red fine cells ((fi + fj + fk) even) carry a residual (``residual``):
+                    # of fk = 2K - 1 .. 2K + 2 the two of the parity of fi + fj
+                    odd = (fi + fj) & 1
+                    for q in range(2):
+                        dk = 2 * q + 1 - odd
                         fk = 2 * ijk[2] + dk - 1
                         if fk >= 0 and fk < fz:
                             wk = _fold_weight(dk - 1, fk, fz, fold_lo[2], fold_hi[2])
@@ -802,12 +824,17 @@ def _prolong_axis(f: int, nc: int, side: int, fold_lo: float, fold_hi: float) ->
 
 @wp.func
 def _prolong_cell(x_c: wp.array(dtype=float), o_c: int, diag_f: wp.array(dtype=wp.uint8), x_f: wp.array(dtype=float),
-                  o_f: int, c: int, fy: int, fz: int, sh_f: wp.vec3i, cx: int, cy: int, cz: int,
+                  o_f: int, t: int, fy: int, fz: int, half_fz: int, sh_f: wp.vec3i, cx: int, cy: int, cz: int,
                   fold_lo: wp.vec3, fold_hi: wp.vec3):
-    """``prolong_add`` at fine cell c (coarse level at offset o_c, fine at o_f)."""
-    g = o_f + c
-    ijk = _decode_fast(c, fy, fz, sh_f)  # loads before the activity test (see residual_norm)
-    on = diag_f[g] != wp.uint8(0)
+    """``prolong_add`` for thread t (the red cell of one red-black pair along k, ``_pair``) of the
+    fine level at offset o_f (coarse level at offset o_c)."""
+    p = _pair(t, fy, half_fz, sh_f)
+    k = 2 * p[2] + ((p[0] + p[1]) & 1)
+    if k >= fz:
+        return
+    ijk = wp.vec3i(p[0], p[1], k)
+    g = o_f + (p[0] * fy + p[1]) * fz + k
+    on = diag_f[g] != wp.uint8(0)  # loads before the activity test (see residual_norm)
     xf = x_f[g]
     s = float(0.0)
     for a in range(2):
@@ -834,14 +861,17 @@ def smooth_first(
     nx: int,
     ny: int,
     nz: int,
+    half_nz: int,
     sh: wp.vec3i,
     h2: float,
 ):
     """The first red-black sweep from x = 0 in one launch: red cells ((i+j+k) even) get
     h^2 b / n_c (their neighbours are all zero), black cells (h^2 b + sum of their red
     neighbours' new values) / n_c, computed from those neighbours' b and n_c. Equals the two
-    half sweeps it replaces; full flat launch, writes every cell (0 off the active ones)."""
-    _smooth_first_cell(x, b, diag, 0, wp.tid(), nx, ny, nz, sh, h2)
+    half sweeps it replaces; writes every cell (0 off the active ones). Launched over
+    nx * ny * ceil(nz/2) threads, one per red-black pair along k (the red cell costs one division,
+    so a thread per cell would leave half the threads idle beside the black ones)."""
+    _smooth_first_cell(x, b, diag, 0, wp.tid(), nx, ny, nz, half_nz, sh, h2)
 
 
 @wp.kernel
@@ -871,11 +901,16 @@ def residual(
     nx: int,
     ny: int,
     nz: int,
+    half_nz: int,
     sh: wp.vec3i,
     inv_h2: float,
 ):
-    """r = b - A x on active cells, 0 elsewhere, in float32 (multigrid levels). Flat launch."""
-    _residual_cell(x, b, diag, r, 0, wp.tid(), nx, ny, nz, sh, inv_h2)
+    """r = b - A x on active red cells ((i+j+k) even), 0 elsewhere, in float32 (multigrid
+    levels), for an x whose last half sweep was black: a black cell's equation then holds (its
+    value was just solved for from its red neighbours, which have not changed since), so its
+    residual is zero up to rounding and is written as 0. Launched over nx * ny * ceil(nz/2)
+    threads, one per red-black pair along k; the restriction reads the red cells only."""
+    _residual_cell(x, b, diag, r, 0, wp.tid(), nx, ny, nz, half_nz, sh, inv_h2)
 
 
 # capped at 80 registers (128 uncapped): 0.206 -> 0.175 ms for the 256^3 -> 128^3 restriction on an
@@ -897,7 +932,8 @@ def restrict_residual(
     """b_c = R r_f with R = P^T / 8, the exact transpose of ``prolong_add``: coarse cell I
     gathers fine cells 2I-1 .. 2I+2 per axis with weights 1/4, 3/4, 3/4, 1/4 (McAdams et al.
     2010, sec. 4), plus the folded ghost weights at domain faces. r_f is zero off the fine active
-    cells; inactive coarse cells get 0."""
+    red cells (``residual``), so only the 32 red cells of the 64 are read; inactive coarse cells
+    get 0."""
     _restrict_cell(r_f, 0, diag_c, b_c, 0, wp.tid(), fx, fy, fz, cy, cz, sh_c, fold_lo, fold_hi)
 
 
@@ -908,6 +944,7 @@ def prolong_add(
     x_f: wp.array(dtype=float),
     fy: int,
     fz: int,
+    half_fz: int,
     sh_f: wp.vec3i,
     cx: int,
     cy: int,
@@ -915,11 +952,14 @@ def prolong_add(
     fold_lo: wp.vec3,
     fold_hi: wp.vec3,
 ):
-    """x_f += P x_c on active fine cells: trilinear interpolation between the 2x2x2 nearest coarse
-    cell centres (weights 3/4 for the parent, 1/4 for the other side, per axis). x_c is zero on
-    inactive coarse cells; ghost coarse cells beyond a domain face are folded back (see
-    ``_prolong_axis``)."""
-    _prolong_cell(x_c, 0, diag_f, x_f, 0, wp.tid(), fy, fz, sh_f, cx, cy, cz, fold_lo, fold_hi)
+    """x_f += P x_c on the active red fine cells ((i+j+k) even): trilinear interpolation between
+    the 2x2x2 nearest coarse cell centres (weights 3/4 for the parent, 1/4 for the other side, per
+    axis). x_c is zero on inactive coarse cells; ghost coarse cells beyond a domain face are folded
+    back (see ``_prolong_axis``). The black cells are left alone because the post-smoothing that
+    follows starts with a black half sweep, which gives every black cell a value computed from
+    its red neighbours and b only: the correction a black cell would get is overwritten unread,
+    so skipping it changes no bit. Launched over nx * ny * ceil(nz/2) threads, one per red cell."""
+    _prolong_cell(x_c, 0, diag_f, x_f, 0, wp.tid(), fy, fz, half_fz, sh_f, cx, cy, cz, fold_lo, fold_hi)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -992,16 +1032,17 @@ def vcycle_small(
         nx = meta[lvl, M_NX]
         ny = meta[lvl, M_NY]
         nz = meta[lvl, M_NZ]
+        hz = meta[lvl, M_HALF_NZ]
         sh = wp.vec3i(meta[lvl, M_SH0], meta[lvl, M_SH1], meta[lvl, M_SH2])
         h2 = h2s[lvl]
-        for c in range(lane, nx * ny * nz, bd):
-            _smooth_first_cell(x, b, diag, o, c, nx, ny, nz, sh, h2)
+        for t in range(lane, nx * ny * hz, bd):
+            _smooth_first_cell(x, b, diag, o, t, nx, ny, nz, hz, sh, h2)
         _block_sync()
         for _s in range(sweeps - 1):
             _smooth_half_all(x, b, diag, meta, h2s, lvl, 0, lane, bd)
             _smooth_half_all(x, b, diag, meta, h2s, lvl, 1, lane, bd)
-        for c in range(lane, nx * ny * nz, bd):
-            _residual_cell(x, b, diag, r, o, c, nx, ny, nz, sh, inv_h2s[lvl])
+        for t in range(lane, nx * ny * hz, bd):
+            _residual_cell(x, b, diag, r, o, t, nx, ny, nz, hz, sh, inv_h2s[lvl])
         _block_sync()
         oc = meta[lvl + 1, M_OFFSET]
         cy = meta[lvl + 1, M_NY]
@@ -1015,9 +1056,10 @@ def vcycle_small(
     nx = meta[last, M_NX]
     ny = meta[last, M_NY]
     nz = meta[last, M_NZ]
+    hz = meta[last, M_HALF_NZ]
     sh = wp.vec3i(meta[last, M_SH0], meta[last, M_SH1], meta[last, M_SH2])
-    for c in range(lane, nx * ny * nz, bd):
-        _smooth_first_cell(x, b, diag, o, c, nx, ny, nz, sh, h2s[last])
+    for t in range(lane, nx * ny * hz, bd):
+        _smooth_first_cell(x, b, diag, o, t, nx, ny, nz, hz, sh, h2s[last])
     _block_sync()
     for _s in range(coarse_pairs - 1):
         _smooth_half_all(x, b, diag, meta, h2s, last, 0, lane, bd)
@@ -1030,10 +1072,11 @@ def vcycle_small(
         o = meta[lvl, M_OFFSET]
         ny = meta[lvl, M_NY]
         nz = meta[lvl, M_NZ]
+        hz = meta[lvl, M_HALF_NZ]
         sh = wp.vec3i(meta[lvl, M_SH0], meta[lvl, M_SH1], meta[lvl, M_SH2])
         oc = meta[lvl + 1, M_OFFSET]
-        for c in range(lane, meta[lvl, M_NX] * ny * nz, bd):
-            _prolong_cell(x, oc, diag, x, o, c, ny, nz, sh, meta[lvl + 1, M_NX], meta[lvl + 1, M_NY],
+        for t in range(lane, meta[lvl, M_NX] * ny * hz, bd):
+            _prolong_cell(x, oc, diag, x, o, t, ny, nz, hz, sh, meta[lvl + 1, M_NX], meta[lvl + 1, M_NY],
                           meta[lvl + 1, M_NZ], fold_lo, fold_hi)
         _block_sync()
         for _s in range(sweeps):

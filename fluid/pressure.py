@@ -30,7 +30,12 @@ wall, odd-mirrored at an open face), restriction is its exact transpose scaled b
 halves the iteration count against plain zero extension. The smoother is red-black
 Gauss-Seidel, ordered red-black before the coarse correction and black-red after it; the coarsest
 level gets a fixed number of such symmetric sweeps. The V-cycle is therefore a fixed symmetric
-linear operator, as preconditioned CG requires. Below the finest level, the levels of at most
+linear operator, as preconditioned CG requires. Two consequences of the colour order halve the
+work of three kernels without changing that operator: the pre-smoothing ends with a black half
+sweep, after which every black cell's equation holds, so the residual is computed (and restricted)
+on the red cells only, the black ones taking 0 (their residual is rounding); and the
+post-smoothing starts with a black half sweep, which recomputes every black cell from its red
+neighbours, so the prolongation corrects the red cells only (bit for bit the same result). Below the finest level, the levels of at most
 ``SMALL_LEVEL_CELLS`` cells run in one launch of one block (``kernels_pressure.vcycle_small``), the
 same operations in the same order.
 
@@ -476,10 +481,11 @@ class PressureSolver:
 
     def _smooth_first(self, lev: _Level) -> None:
         """The first symmetric half (red, then black) of a sweep from x = 0, in one launch."""
+        nx, ny, _ = lev.shape
         wp.launch(
             K.smooth_first,
-            dim=lev.count,
-            inputs=[lev.x, lev.b, lev.diag, *lev.shape, lev.shifts, lev.h * lev.h],
+            dim=nx * ny * lev.half_nz,
+            inputs=[lev.x, lev.b, lev.diag, *lev.shape, lev.half_nz, lev.shifts, lev.h * lev.h],
             device=self.device,
         )
 
@@ -526,8 +532,8 @@ class PressureSolver:
         nx, ny, nz = lev.shape
         wp.launch(
             K.residual,
-            dim=lev.count,
-            inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, lev.shifts, 1.0 / (lev.h * lev.h)],
+            dim=nx * ny * lev.half_nz,
+            inputs=[lev.x, lev.b, lev.diag, lev.tmp, nx, ny, nz, lev.half_nz, lev.shifts, 1.0 / (lev.h * lev.h)],
             device=self.device,
         )
         coarse = self.levels[lvl + 1]
@@ -546,8 +552,8 @@ class PressureSolver:
         cx, cy, cz = coarse.shape
         wp.launch(
             K.prolong_add,
-            dim=lev.count,
-            inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], lev.shifts, cx, cy, cz,
+            dim=lev.shape[0] * lev.shape[1] * lev.half_nz,
+            inputs=[coarse.x, lev.diag, lev.x, lev.shape[1], lev.shape[2], lev.half_nz, lev.shifts, cx, cy, cz,
                     self._fold_lo, self._fold_hi],
             device=self.device,
         )

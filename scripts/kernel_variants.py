@@ -189,9 +189,10 @@ def run(res, device, count, log, parts):
             ("restrict_residual", KP.restrict_residual, lv1.count,
              [lv0.tmp, lv1.diag, lv1.b, fx_, fy_, fz_, lv1.shape[1], lv1.shape[2], lv1.shifts, ps._fold_lo,
               ps._fold_hi]),
-            ("prolong_add", KP.prolong_add, lv0.count,
-             [lv1.x, lv0.diag, lv0.x, fy_, fz_, lv0.shifts, *lv1.shape, ps._fold_lo, ps._fold_hi]),
-            ("smooth_first", KP.smooth_first, lv0.count, [lv0.x, lv0.b, lv0.diag, *lv0.shape, lv0.shifts, 1.0])):
+            ("prolong_add", KP.prolong_add, fx_ * fy_ * lv0.half_nz,
+             [lv1.x, lv0.diag, lv0.x, fy_, fz_, lv0.half_nz, lv0.shifts, *lv1.shape, ps._fold_lo, ps._fold_hi]),
+            ("smooth_first", KP.smooth_first, fx_ * fy_ * lv0.half_nz,
+             [lv0.x, lv0.b, lv0.diag, *lv0.shape, lv0.half_nz, lv0.shifts, 1.0])):
         caps = {"restrict_residual": (None, 64, 80, 96), "prolong_add": (None, 32, 48),
                 "smooth_first": (None, 32)}[name]
         for r in caps:
