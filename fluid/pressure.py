@@ -93,6 +93,10 @@ the 128^3 solve 1.97 -> 1.92 ms; 4096 (16^3) is slower than no fusion (2.05 ms),
 block's threads then walk a level's cells in turn, which costs more than the launches saved."""
 
 
+SMALL_LEVEL_BLOCK = BLOCK_DIM
+"""Threads of the one block of ``vcycle_small`` on CUDA (the CPU runs it as one lane)."""
+
+
 def grid_shifts(shape) -> wp.vec3i:
     """(log2 nz, log2 ny, log2 ceil(nz/2)) when ny and nz are powers of two (the stencil kernels
     then decode a flat index with shifts and masks), else (-1, -1, -1) (integer division)."""
@@ -516,7 +520,7 @@ class PressureSolver:
                 inputs=[bufs["x"], bufs["b"], bufs["tmp"], bufs["diag"], self._small_meta, self._small_h2,
                         self._small_inv_h2, len(levels) - bottom, self.smoothing_sweeps, self.coarse_sweeps,
                         self._fold_lo, self._fold_hi],
-                block_dim=BLOCK_DIM,
+                block_dim=SMALL_LEVEL_BLOCK,
                 device=self.device,
             )
         for lvl in range(bottom - 1, -1, -1):

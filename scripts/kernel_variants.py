@@ -13,7 +13,7 @@ substeps, then times on the scene's own arrays, in one process and on one device
   and ``matvec_dot``;
 * ``mg``: the finest level's restriction, prolongation and first smoothing sweep with caps;
 * ``poisson``: the benchmark's Poisson solve with solver options (``POISSON_OPTIONS``: the small
-  levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs).
+  levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs, the one-block small levels from 8^3 or 16^3 with 512 or 1024 threads).
 
 ``--parts`` picks among them (default all).
 
@@ -122,7 +122,7 @@ def run(res, device, count, log, parts):
     cells = [("cells packed (solver, cap 128)", fused(K.advect_cells_traced, K.advect_cells_mc2))]
     if "cells" in parts:
         cells += [(f"cells packed regs {r}", fused(capped(K.advect_cells_traced, r), capped(K.advect_cells_mc2, r)))
-                  for r in (0, 64, 80, 96, 112, 160)]
+                  for r in (0, 96, 112, 160)]
     for name, fn in cells:
         t = gpu_ms(fn, device, count)
         res_out = np.stack([o.numpy() for o in out])
@@ -133,7 +133,7 @@ def run(res, device, count, log, parts):
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms  (diff {t['max_abs_diff']:.3g})")
 
     fout = wp.zeros_like(u)
-    for r in ((None, 32, 48, 64) if "face" in parts else (None,)):
+    for r in ((None, 48, 64) if "face" in parts else (None,)):
         kern = capped(K.advect_face_traced, r)
         t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
         rec["variants"][f"face u regs {r}"] = t
@@ -209,9 +209,24 @@ def poisson(res, device, log):
     launch or not: ms per solve (graph replay on CUDA), iterations, kernel launches of one solve."""
     from sim.bench import bench_poisson
 
+    import fluid.pressure as P
+
     out = {}
+    solver_kernel = KP.vcycle_small
     for opts in POISSON_OPTIONS:
-        r = bench_poisson(wp, res, device, 1e-5, 7, **opts)
+        opts = dict(opts)
+        block = opts.pop("_block", P.BLOCK_DIM)
+        regs = opts.pop("_regs", None)
+        # the one-block small levels with a wider block (and a register cap so that it fits an SM)
+        P.SMALL_LEVEL_BLOCK = block
+        KP.vcycle_small = capped(solver_kernel, regs)
+        try:
+            r = bench_poisson(wp, res, device, 1e-5, 7, **opts)
+        finally:
+            P.SMALL_LEVEL_BLOCK = P.BLOCK_DIM
+            KP.vcycle_small = solver_kernel
+        if block != P.BLOCK_DIM:
+            opts.update(block=block, regs=regs)
         launches = r["kernel_profile"]["launches"] if r["kernel_profile"] else None
         key = ",".join(f"{k}={v}" for k, v in opts.items())
         out[key] = {"ms": r["ms"], "iterations": r["iterations"], "residual": r["true_residual"],
@@ -229,6 +244,9 @@ POISSON_OPTIONS = (
     {"small_level_cells": 512, "smoothing_sweeps": 3},
     {"small_level_cells": 512, "smoothing_sweeps": 4},
     {"small_level_cells": 512, "coarse_sweeps": 1},
+    {"small_level_cells": 512, "_block": 1024, "_regs": 64},
+    {"small_level_cells": 4096, "_block": 1024, "_regs": 64},
+    {"small_level_cells": 4096, "_block": 512, "_regs": 128},
 )
 
 
