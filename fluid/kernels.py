@@ -51,12 +51,31 @@ def face_offset(comp: int) -> wp.vec3:
 
 
 @wp.func
+def component(v: wp.vec3i, comp: int) -> int:
+    """v[comp] by selects: a runtime index into a vector would put the vector in local memory on
+    CUDA (the face kernels get ``comp`` as an argument)."""
+    return wp.where(comp == 0, v[0], wp.where(comp == 1, v[1], v[2]))
+
+
+@wp.func
+def component_f(v: wp.vec3, comp: int) -> float:
+    """v[comp] by selects (see ``component``)."""
+    return wp.where(comp == 0, v[0], wp.where(comp == 1, v[1], v[2]))
+
+
+@wp.func
+def cells_along(f: wp.array3d(dtype=float), comp: int) -> int:
+    """f.shape[comp] by selects (see ``component``)."""
+    return component(wp.vec3i(f.shape[0], f.shape[1], f.shape[2]), comp)
+
+
+@wp.func
 def face_sides(c: wp.vec3i, comp: int, n: int):
     """The two cells beside face c of component ``comp`` (n cells along that axis): the low-side
     cell q = c - e_comp, and both sides clamped into the grid (qa: q, or c at a == 0; ca: c, or q
     at a == n), so that a kernel can load both before it tests which side exists."""
     q = c - axis_unit(comp)
-    a = c[comp]
+    a = component(c, comp)
     return q, wp.where(a > 0, q, c), wp.where(a < n, c, q)
 
 
@@ -730,8 +749,8 @@ def apply_face_force(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=floa
     condition (``face_boundary``: walls and solid faces), so that the projection needs no pass
     of its own to impose it."""
     c = decode(wp.tid(), f_in.shape[1], f_in.shape[2])
-    n = force.shape[comp]
-    a = c[comp]
+    n = cells_along(force, comp)
+    a = component(c, comp)
     # every load issued before the tests (a dependent load waits for the one before it). On an
     # H100 at 256^3 this ran 0.52 -> 0.41 ms a component timed alone on the scene's arrays
     # (docs/bench/h100_variants_3.txt), but inside the benchmark's substep the three launches
@@ -754,8 +773,8 @@ def face_boundary(value: float, solid: wp.array3d(dtype=float), solid_velocity: 
     """The velocity [m/s] of face c of component ``comp`` after its boundary condition: 0 on a
     wall; on a face touching a solid cell the solid's normal velocity (the mean over the solid
     cells beside the face); ``value`` elsewhere."""
-    n = solid.shape[comp]
-    a = c[comp]
+    n = cells_along(solid, comp)
+    a = component(c, comp)
     # both solid loads issued at once (see apply_face_force); an off-grid side loads the other
     q, qa, ca = face_sides(c, comp, n)
     sq = solid[qa[0], qa[1], qa[2]]
@@ -767,10 +786,10 @@ def face_boundary(value: float, solid: wp.array3d(dtype=float), solid_velocity: 
         acc = float(0.0)
         cnt = float(0.0)
         if in_q:
-            acc += solid_velocity[q[0], q[1], q[2]][comp]
+            acc += component_f(solid_velocity[q[0], q[1], q[2]], comp)
             cnt += 1.0
         if in_c:
-            acc += solid_velocity[c[0], c[1], c[2]][comp]
+            acc += component_f(solid_velocity[c[0], c[1], c[2]], comp)
             cnt += 1.0
         res = acc / cnt
     if (a == 0 and wall_lo == 1) or (a == n and wall_hi == 1):
@@ -852,8 +871,8 @@ def pressure_correct_face(f: wp.array3d(dtype=float), p: wp.array3d(dtype=float)
     """u_f -= coef * (p_R - p_L) on faces between two fluid cells and on open domain faces
     (ghost pressure 0 outside); coef = dt / (rho dx). Wall and solid faces are left as set."""
     c = decode(wp.tid(), f.shape[1], f.shape[2])
-    n = p.shape[comp]
-    a = c[comp]
+    n = cells_along(p, comp)
+    a = component(c, comp)
     # every load issued before the tests (see apply_face_force; alone 0.32 -> 0.20 ms a component
     # at 256^3 on an H100, in the substep unchanged); an off-grid side loads the other side's cell
     # and is selected away
