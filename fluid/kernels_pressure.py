@@ -680,33 +680,40 @@ def _first_red(b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8), n: int,
 # of their own), and c the cell's index within the level.
 
 @wp.func
-def _pair(t: int, ny: int, half_nz: int, sh: wp.vec3i) -> wp.vec3i:
-    """(i, j, kk) of thread t of a launch over nx * ny * ceil(nz/2) threads, one per pair of cells
-    (i, j, 2kk) and (i, j, 2kk + 1) along k: one red and one black cell (red: (i+j+k) even), or a
-    single cell at the end of an odd k axis. Shifts and masks when ``sh`` has them (``_decode_fast``)."""
+def _red_of_pair(t: int, ny: int, half_nz: int, sh: wp.vec3i) -> wp.vec3i:
+    """(i, j, k) of the red cell ((i+j+k) even) of thread t of a launch over nx * ny * ceil(nz/2)
+    threads, one per pair of cells (i, j, 2kk) and (i, j, 2kk + 1) along k; the black cell of the
+    pair is k ^ 1. At the end of an odd k axis one of the two is k = nz (no cell). Shifts and masks
+    when ``sh`` has them (``_decode_fast``)."""
+    i = int(0)
+    j = int(0)
+    kk = int(0)
     if sh[0] >= 0:
         row = t >> sh[2]
-        return wp.vec3i(row >> sh[1], row & (ny - 1), t & (half_nz - 1))
-    row = t // half_nz
-    i = row // ny
-    return wp.vec3i(i, row - i * ny, t - row * half_nz)
+        i = row >> sh[1]
+        j = row & (ny - 1)
+        kk = t & (half_nz - 1)
+    else:
+        row = t // half_nz
+        i = row // ny
+        j = row - i * ny
+        kk = t - row * half_nz
+    return wp.vec3i(i, j, 2 * kk + ((i + j) & 1))
 
 
 @wp.func
 def _smooth_first_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
                        o: int, t: int, nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float):
-    """``smooth_first`` for thread t (one red-black pair of cells along k, ``_pair``) of the level
+    """``smooth_first`` for thread t (one red-black pair of cells along k, ``_red_of_pair``) of the level
     at offset o: the red cell gets h^2 b / n_c, the black cell (h^2 b + the sum of its six red
     neighbours' new values) / n_c, those computed from their b and n_c (``_first_red``)."""
-    p = _pair(t, ny, half_nz, sh)
+    p = _red_of_pair(t, ny, half_nz, sh)
     i = p[0]
     j = p[1]
-    par = (i + j) & 1
     row = o + (i * ny + j) * nz
-    kr = 2 * p[2] + par
-    if kr < nz:
-        x[row + kr] = _first_red(b, diag, row + kr, True, h2)
-    k = 2 * p[2] + 1 - par
+    if p[2] < nz:
+        x[row + p[2]] = _first_red(b, diag, row + p[2], True, h2)
+    k = p[2] ^ 1
     if k < nz:
         g = row + k
         si = ny * nz
@@ -727,10 +734,10 @@ def _smooth_colour_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag
                         o: int, t: int, nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float,
                         colour: int):
     """``smooth_colour`` for thread t (one cell of the colour) of the level at offset o."""
-    p = _pair(t, ny, half_nz, sh)
+    p = _red_of_pair(t, ny, half_nz, sh)
     i = p[0]
     j = p[1]
-    k = 2 * p[2] + ((i + j + colour) & 1)
+    k = p[2] ^ colour
     if k < nz:
         g = o + (i * ny + j) * nz + k
         dc = float(diag[g])
@@ -744,22 +751,20 @@ def _smooth_colour_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag
 def _residual_cell(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
                    r: wp.array(dtype=float), o: int, t: int, nx: int, ny: int, nz: int, half_nz: int,
                    sh: wp.vec3i, inv_h2: float):
-    """``residual`` for thread t (one red-black pair of cells along k, ``_pair``) of the level at
+    """``residual`` for thread t (one red-black pair of cells along k, ``_red_of_pair``) of the level at
     offset o: the red cell's b - A x, and 0 for the black one."""
-    p = _pair(t, ny, half_nz, sh)
+    p = _red_of_pair(t, ny, half_nz, sh)
     i = p[0]
     j = p[1]
-    par = (i + j) & 1
+    k = p[2]
     row = o + (i * ny + j) * nz
-    k = 2 * p[2] + par
     if k < nz:
         g = row + k
         dc = float(diag[g])  # loads before the activity test (see residual_norm)
         v = b[g] - inv_h2 * (dc * x[g] - _nsum(x, g, i, j, k, nx, ny, nz))
         r[g] = wp.where(dc > 0.0, v, 0.0)
-    kb = 2 * p[2] + 1 - par
-    if kb < nz:
-        r[row + kb] = 0.0
+    if (k ^ 1) < nz:
+        r[row + (k ^ 1)] = 0.0
 
 
 @wp.func
@@ -826,14 +831,12 @@ def _prolong_axis(f: int, nc: int, side: int, fold_lo: float, fold_hi: float) ->
 def _prolong_cell(x_c: wp.array(dtype=float), o_c: int, diag_f: wp.array(dtype=wp.uint8), x_f: wp.array(dtype=float),
                   o_f: int, t: int, fy: int, fz: int, half_fz: int, sh_f: wp.vec3i, cx: int, cy: int, cz: int,
                   fold_lo: wp.vec3, fold_hi: wp.vec3):
-    """``prolong_add`` for thread t (the red cell of one red-black pair along k, ``_pair``) of the
+    """``prolong_add`` for thread t (the red cell of one red-black pair along k, ``_red_of_pair``) of the
     fine level at offset o_f (coarse level at offset o_c)."""
-    p = _pair(t, fy, half_fz, sh_f)
-    k = 2 * p[2] + ((p[0] + p[1]) & 1)
-    if k >= fz:
+    ijk = _red_of_pair(t, fy, half_fz, sh_f)
+    if ijk[2] >= fz:
         return
-    ijk = wp.vec3i(p[0], p[1], k)
-    g = o_f + (p[0] * fy + p[1]) * fz + k
+    g = o_f + (ijk[0] * fy + ijk[1]) * fz + ijk[2]
     on = diag_f[g] != wp.uint8(0)  # loads before the activity test (see residual_norm)
     xf = x_f[g]
     s = float(0.0)
