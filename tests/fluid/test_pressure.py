@@ -330,6 +330,36 @@ def test_preconditioner_symmetric_positive(device, boundary):
     assert np.linalg.eigvalsh(0.5 * (mf + mf.T)).min() > 0.0
 
 
+@pytest.mark.parametrize("shape,sweeps", [((7, 6, 5), 2), ((8, 8, 8), 1), ((6, 9, 11), 3)])
+def test_pre_smoothing_leaves_residual_on_red_cells_only(device, shape, sweeps):
+    """The multigrid residual is computed on the red cells only ((i+j+k) even) and written 0 on
+    the black ones, because the pre-smoothing ends with a black half sweep, after which a black
+    cell's equation holds: the full residual b - A x recomputed here in float64 is rounding on the
+    black cells, and the kernel's value on the red cells."""
+    dx = 0.05
+    solid = obstacle(shape)
+    ps = PressureSolver(shape, dx, MIXED, device=device, smoothing_sweeps=sweeps, small_level_cells=0)
+    ps._build_masks(wp.array(solid, dtype=float, device=device).flatten())
+    lev = ps.levels[0]
+    diag = lev.diag.numpy().reshape(shape).astype(np.float64)
+    b = (np.random.default_rng(5).standard_normal(shape) * (diag > 0)).astype(np.float32)
+    wp.copy(lev.b, wp.array(b.ravel(), dtype=float, device=device))
+    ps._pre_smooth_restrict(0)
+    x = lev.x.numpy().reshape(shape).astype(np.float64)
+    tmp = lev.tmp.numpy().reshape(shape)
+    pad = np.pad(x, 1)
+    nsum = (pad[:-2, 1:-1, 1:-1] + pad[2:, 1:-1, 1:-1] + pad[1:-1, :-2, 1:-1] + pad[1:-1, 2:, 1:-1]
+            + pad[1:-1, 1:-1, :-2] + pad[1:-1, 1:-1, 2:])
+    full = np.where(diag > 0, b - (diag * x - nsum) / dx**2, 0.0)
+    i, j, k = np.indices(shape)
+    red = (i + j + k) % 2 == 0
+    scale = np.abs(full[red]).max()
+    assert scale > 0.1 * np.abs(b).max()  # the red residual is not small: the smoother left work for the coarse grid
+    assert np.abs(full[~red]).max() <= 1e-5 * scale, "a black cell's equation does not hold after pre-smoothing"
+    assert np.all(tmp[~red] == 0.0)
+    assert np.allclose(tmp[red], full[red], rtol=0.0, atol=1e-5 * scale)
+
+
 @pytest.mark.parametrize("shape,boundary,dx", [((32, 32, 32), MIXED, 1.0 / 11.0), ((37, 20, 29), CLOSED, 0.01),
                                                ((5, 6, 4), MIXED, 1.0 / 63.0)],
                          ids=["cube-mixed", "odd-closed", "coarsest-only"])
