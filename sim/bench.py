@@ -43,14 +43,16 @@ SCENES = ("match", "plume")
 
 #: Bytes each kernel must move per grid cell (float32), the model behind the GB/s figures.
 BYTES_PER_CELL = {
-    # the advection of the four cell scalars as the scene runs it. Semi-Lagrangian (one launch,
-    # advect_cells_traced): the three velocity components read for the trace (12 B; their
-    # neighbours hit the cache), four scalars read at the departure point and four written (32 B),
-    # the solid occupancy (4 B)
+    # the advection of the four cell scalars as the scene runs it, compulsory traffic only: the
+    # timed launches also include pack4 (the four scalars packed per cell, 32 B a cell more), which
+    # the model leaves out on purpose, so that the figure stays the useful bytes per second and
+    # compares across releases. Semi-Lagrangian (advect_cells_traced): the three velocity
+    # components read for the trace (12 B; their neighbours hit the cache), four scalars read at
+    # the departure point and four written (32 B), the solid occupancy (4 B)
     "advection": 48,
-    # MacCormack (two launches): the forward pass as above plus the departure and forward points
-    # written (24 B); the reverse-and-correct pass (advect_cells_mc2) reads the four scalars, the
-    # four forward results, both points and the occupancy and writes four results (76 B)
+    # MacCormack (advect_cells_traced + advect_cells_mc2): the forward pass as above plus the
+    # departure and forward points written (24 B); the reverse-and-correct pass reads the four
+    # scalars, the four forward results, both points and the occupancy and writes four results (76 B)
     "advection_maccormack": 148,
     # one red-black Gauss-Seidel sweep (both colours) of the finest level: per colour x read and
     # written, b read and the one-byte diagonal (13 B), as whole cache lines since the colours
