@@ -878,6 +878,31 @@ def smooth_first(
 
 
 @wp.kernel
+def first_red(
+    x: wp.array(dtype=float),
+    b: wp.array(dtype=float),
+    diag: wp.array(dtype=wp.uint8),
+    nz: int,
+    ny: int,
+    half_nz: int,
+    sh: wp.vec3i,
+    h2: float,
+):
+    """The first red half sweep from x = 0 on its own: red cells get h^2 b / n_c (0 if
+    inactive), black cells 0; a black ``smooth_colour`` half sweep after it gives bit for bit what
+    ``smooth_first`` gives (the same values summed in the same order), in two light passes
+    instead of one that computes each black cell's six red neighbours again. One thread per
+    red-black pair along k, launched over nx * ny * ceil(nz/2) threads."""
+    p = _red_of_pair(wp.tid(), ny, half_nz, sh)
+    row = (p[0] * ny + p[1]) * nz
+    if p[2] < nz:
+        x[row + p[2]] = _first_red(b, diag, row + p[2], True, h2)
+    k = p[2] ^ 1
+    if k < nz:
+        x[row + k] = 0.0
+
+
+@wp.kernel
 def smooth_colour(
     x: wp.array(dtype=float),
     b: wp.array(dtype=float),

@@ -93,6 +93,14 @@ the 128^3 solve 1.97 -> 1.92 ms; 4096 (16^3) is slower than no fusion (2.05 ms),
 block's threads then walk a level's cells in turn, which costs more than the launches saved."""
 
 
+SPLIT_FIRST_CELLS = 1 << 21
+"""Levels of at least this many cells (128^3 and up) begin their pre-smoothing with two launches
+(the red values, then a black half sweep) instead of ``smooth_first``'s one, whose black cells
+each compute their six red neighbours again (0: never). See ``PressureSolver``. Measured on an
+H200 (docs/bench/h200_variants_6.txt): the Poisson solve 11.97 -> 11.90 ms at 256^3 and 1.68 ->
+1.66 ms at 128^3; from 32^3 or 64^3 on, the extra launches cost what the lighter passes save."""
+
+
 SMALL_LEVEL_BLOCK = BLOCK_DIM
 """Threads of the one block of ``vcycle_small`` on CUDA (the CPU runs it as one lane)."""
 
@@ -147,6 +155,10 @@ class PressureSolver:
         small_level_cells: Levels below the finest with at most this many cells run in one
             launch (``SMALL_LEVEL_CELLS``); 0 launches every operation of every level on its own.
             Both give the same z = M^-1 r.
+        split_first_cells: Levels of at least this many cells start their pre-smoothing with
+            two light launches (``kernels_pressure.first_red``, then a black half sweep) instead of
+            the one ``smooth_first`` launch that recomputes each black cell's red neighbours
+            (``SPLIT_FIRST_CELLS``); 0 never splits. Both give the same z = M^-1 r.
 
     Units: with ``rhs`` in [Pa/m^2] (e.g. -(rho/dt) div u*) the pressure comes out in [Pa]; the
     solver itself only assumes that ``dx`` is in [m].
@@ -170,6 +182,7 @@ class PressureSolver:
         smoothing_sweeps: int = 2,
         coarse_sweeps: int = 2,
         small_level_cells: int = SMALL_LEVEL_CELLS,
+        split_first_cells: int = SPLIT_FIRST_CELLS,
     ):
         shape = tuple(shape)
         if len(shape) != 3 or not all(isinstance(n, numbers.Integral) and n >= 1 for n in shape):
@@ -197,6 +210,8 @@ class PressureSolver:
             raise ValueError(f"coarse_sweeps must be an integer >= 1, got {coarse_sweeps!r}")
         if not isinstance(small_level_cells, numbers.Integral) or small_level_cells < 0:
             raise ValueError(f"small_level_cells must be an integer >= 0, got {small_level_cells!r}")
+        if not isinstance(split_first_cells, numbers.Integral) or split_first_cells < 0:
+            raise ValueError(f"split_first_cells must be an integer >= 0, got {split_first_cells!r}")
 
         self.shape = shape
         """Grid size (nx, ny, nz) [cells]."""
@@ -212,6 +227,8 @@ class PressureSolver:
         """Red-black Gauss-Seidel sweeps before and after each coarse correction."""
         self.coarse_sweeps = int(coarse_sweeps)
         """Symmetric sweep pairs on the coarsest level."""
+        self.split_first_cells = int(split_first_cells)
+        """Levels of at least this many cells (when > 0) split their first sweep in two launches."""
         self.device = wp.get_device(device)
         """Warp device of all arrays."""
 
@@ -484,8 +501,19 @@ class PressureSolver:
         )
 
     def _smooth_first(self, lev: _Level) -> None:
-        """The first symmetric half (red, then black) of a sweep from x = 0, in one launch."""
-        nx, ny, _ = lev.shape
+        """The first symmetric half (red, then black) of a sweep from x = 0: in one launch, or on
+        levels of at least ``split_first_cells`` cells as the red values alone, then a black half
+        sweep (the same result)."""
+        nx, ny, nz = lev.shape
+        if 0 < self.split_first_cells <= lev.count:
+            wp.launch(
+                K.first_red,
+                dim=nx * ny * lev.half_nz,
+                inputs=[lev.x, lev.b, lev.diag, nz, ny, lev.half_nz, lev.shifts, lev.h * lev.h],
+                device=self.device,
+            )
+            self._smooth(lev, 1)
+            return
         wp.launch(
             K.smooth_first,
             dim=nx * ny * lev.half_nz,

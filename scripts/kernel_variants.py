@@ -13,7 +13,9 @@ substeps, then times on the scene's own arrays, in one process and on one device
   and ``matvec_dot``;
 * ``mg``: the finest level's restriction, prolongation and first smoothing sweep with caps;
 * ``poisson``: the benchmark's Poisson solve with solver options (``POISSON_OPTIONS``: the small
-  levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs, the one-block small levels from 8^3 or 16^3 with 512 or 1024 threads).
+  levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs, the
+  first sweep split in two launches from a level size on or never, the one-block small levels
+  from 8^3 or 16^3 with 512 or 1024 threads).
 
 ``--parts`` picks among them (default all).
 
@@ -244,6 +246,11 @@ POISSON_OPTIONS = (
     {"small_level_cells": 512, "smoothing_sweeps": 3},
     {"small_level_cells": 512, "smoothing_sweeps": 4},
     {"small_level_cells": 512, "coarse_sweeps": 1},
+    {"small_level_cells": 512, "split_first_cells": 0},
+    {"small_level_cells": 512, "split_first_cells": 1 << 15},
+    {"small_level_cells": 512, "split_first_cells": 1 << 18},
+    {"small_level_cells": 512, "split_first_cells": 1 << 21},
+    {"small_level_cells": 512, "split_first_cells": 1 << 24},
     {"small_level_cells": 512, "_block": 1024, "_regs": 64},
     {"small_level_cells": 4096, "_block": 1024, "_regs": 64},
     {"small_level_cells": 4096, "_block": 512, "_regs": 128},

@@ -395,6 +395,49 @@ def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boun
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max())
 
 
+@pytest.mark.parametrize("shape,boundary", [((32, 32, 32), MIXED), ((37, 20, 29), CLOSED), ((6, 9, 11), MIXED)],
+                         ids=["cube-mixed", "odd-closed", "odd-small"])
+def test_split_first_sweep_equals_the_fused_one(device, shape, boundary):
+    """The first red-black sweep split in two launches (``first_red``, then a black half sweep;
+    ``split_first_cells``) gives the z and the solve of the fused ``smooth_first``: the same values
+    summed in the same order, so bit for bit on the CPU; levels of every size split with 1, none
+    with 0, the finest alone with its cell count."""
+    solid = obstacle(shape)
+    rng = np.random.default_rng(7)
+    r = rng.standard_normal(shape).astype(np.float32) * (solid <= 0.5)
+    s = wp.array(solid, dtype=float, device=device)
+    n = shape[0] * shape[1] * shape[2]
+    out = []
+    for cells in (0, 1, n):
+        ps = PressureSolver(shape, 0.02, boundary, device=device, split_first_cells=cells)
+        z = wp.zeros(shape, dtype=float, device=device)
+        ps.apply_preconditioner(wp.array(r, dtype=float, device=device), z, s)
+        p = wp.zeros(shape, dtype=float, device=device)
+        ps.solve(wp.array(r, dtype=float, device=device), s, p)
+        out.append((z.numpy(), ps.stats()["iterations"], p.numpy(), ps.stats()["residual"]))
+    assert np.abs(out[0][0]).max() > 0.0 and out[0][3] < 1e-5
+    # the first sweep overwrites whatever the level's x held (inactive cells get 0)
+    firsts = []
+    for cells in (0, 1):
+        ps = PressureSolver(shape, 0.02, boundary, device=device, split_first_cells=cells)
+        ps._build_masks(s.flatten())
+        lev = ps.levels[0]
+        wp.copy(lev.b, wp.array(r.ravel(), dtype=float, device=device))
+        wp.copy(lev.x, wp.array(rng.standard_normal(n).astype(np.float32), dtype=float, device=device))
+        ps._smooth_first(lev)
+        firsts.append(lev.x.numpy())
+    assert np.all(firsts[0][lev.diag.numpy() == 0] == 0.0)
+    np.testing.assert_allclose(firsts[1], firsts[0], rtol=0, atol=1e-6 * np.abs(firsts[0]).max())
+    for other in out[1:]:
+        assert other[1] == out[0][1]
+        if wp.get_device(device).is_cpu:
+            np.testing.assert_array_equal(other[0], out[0][0])
+            np.testing.assert_array_equal(other[2], out[0][2])
+        else:  # CUDA may contract the multiply-add of the black value differently in the two kernels
+            for a, b in ((other[0], out[0][0]), (other[2], out[0][2])):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-5 * np.abs(b).max())
+
+
 def test_analytic_dirichlet_mode(device):
     """A p = -laplacian p with ghost pressure 0 one cell beyond an open face, i.e. p = 0 at
     x = -dx/2 and x = L + dx/2 (L' = L + dx). With open x faces and walls elsewhere,
@@ -423,6 +466,7 @@ def test_invalid_parameters():
         ({"tolerance": 0.0}, "tolerance"),
         ({"max_iterations": 0}, "max_iterations"),
         ({"small_level_cells": -1}, "small_level_cells"),
+        ({"split_first_cells": -1}, "split_first_cells"),
         ({"boundary": dict(MIXED, x_min="periodic")}, "x_min"),
         ({"boundary": {"x_min": "open"}}, "boundary"),
     ):
