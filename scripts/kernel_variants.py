@@ -11,7 +11,8 @@ substeps, then times on the scene's own arrays, in one process and on one device
 * ``face``: the face advection (semi-Lagrangian, one component) as it is and with register caps;
 * ``cg``: the solver's true-residual reduction (``residual_norm``, cap 48) against it uncapped,
   and ``matvec_dot``;
-* ``mg``: the finest level's restriction, prolongation and first smoothing sweep with caps;
+* ``mg``: the finest level's restriction, prolongation and first smoothing sweep with caps, and
+  its half sweep with the division by the neighbour count or a multiplication by its reciprocal;
 * ``poisson``: the benchmark's Poisson solve with solver options (``POISSON_OPTIONS``: the small
   levels in one launch or not, one to four smoothing sweeps, one or two coarse sweep pairs, the
   first sweep split in two launches from a level size on or never, the one-block small levels
@@ -52,6 +53,45 @@ from fluid.reduce import BLOCK_DIM  # noqa: E402
 
 
 # ------------------------------------------------------------------------------------------------
+# half-sweep variants: the division by the neighbour count replaced by a multiplication with its
+# reciprocal (selected from the count, or read from a 7-entry table), which changes the rounding
+
+@wp.func
+def _recip_count(dc: float) -> float:
+    return wp.where(dc < 1.5, 1.0, wp.where(dc < 2.5, 0.5, wp.where(dc < 3.5, 1.0 / 3.0, wp.where(
+        dc < 4.5, 0.25, wp.where(dc < 5.5, 0.2, 1.0 / 6.0)))))
+
+
+@wp.kernel(module="unique")
+def smooth_colour_select(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                         nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float, colour: int):
+    p = KP._red_of_pair(wp.tid(), ny, half_nz, sh)
+    i = p[0]
+    j = p[1]
+    k = p[2] ^ colour
+    if k < nz:
+        g = (i * ny + j) * nz + k
+        dc = float(diag[g])
+        val = (h2 * b[g] + KP._nsum(x, g, i, j, k, nx, ny, nz)) * _recip_count(dc)
+        if dc > 0.0:
+            x[g] = val
+
+
+@wp.kernel(module="unique")
+def smooth_colour_table(x: wp.array(dtype=float), b: wp.array(dtype=float), diag: wp.array(dtype=wp.uint8),
+                        nx: int, ny: int, nz: int, half_nz: int, sh: wp.vec3i, h2: float, colour: int,
+                        recip: wp.array(dtype=float)):
+    p = KP._red_of_pair(wp.tid(), ny, half_nz, sh)
+    i = p[0]
+    j = p[1]
+    k = p[2] ^ colour
+    if k < nz:
+        g = (i * ny + j) * nz + k
+        n = int(diag[g])
+        val = (h2 * b[g] + KP._nsum(x, g, i, j, k, nx, ny, nz)) * recip[n]
+        if n > 0:
+            x[g] = val
+
 
 def capped(kernel, regs):
     """``kernel`` as the solver has it (regs None), recompiled without a register cap (regs 0),
@@ -202,6 +242,27 @@ def run(res, device, count, log, parts):
             t = gpu_ms(lambda kk=kk, dim=dim, args=args: wp.launch(kk, dim, args, device=device), device, count)
             rec["variants"][f"{name} regs {r}"] = t
             log(f"{res}^3 {name} regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
+    # the finest level's half sweep (both colours) with the division or a reciprocal
+    recip = wp.array([1.0, 1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 1.0 / 6.0, 1.0], dtype=float, device=device)
+    x0 = wp.clone(lv0.x)
+    reference = None
+    for name, kern, extra in (("smooth_colour (solver, division)", KP.smooth_colour, []),
+                              ("smooth_colour reciprocal by select", smooth_colour_select, []),
+                              ("smooth_colour reciprocal from a table", smooth_colour_table, [recip])):
+        def go(kern=kern, extra=extra):
+            for colour in (0, 1):
+                wp.launch(kern, fx_ * fy_ * lv0.half_nz, [lv0.x, lv0.b, lv0.diag, fx_, fy_, fz_, lv0.half_nz,
+                                                           lv0.shifts, lv0.h * lv0.h, colour, *extra], device=device)
+        t = gpu_ms(go, device, count)
+        wp.copy(lv0.x, x0)
+        go()
+        got = lv0.x.numpy().copy()
+        wp.copy(lv0.x, x0)
+        if reference is None:
+            reference = got
+        t["max_rel_diff"] = float(np.max(np.abs(got - reference)) / max(float(np.max(np.abs(reference))), 1e-30))
+        rec["variants"][name] = t
+        log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (rel diff {t['max_rel_diff']:.2g})")
     rec["poisson"] = poisson(res, device, log)
     return rec
 
