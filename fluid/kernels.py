@@ -337,15 +337,17 @@ ADVECT_MAX_REGISTERS = 128
 def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), w: wp.array3d(dtype=float),
                         a: wp.array3d(dtype=wp.vec4), o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float),
                         o2: wp.array3d(dtype=float), o3: wp.array3d(dtype=float), hat: wp.array3d(dtype=wp.vec4),
-                        dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
+                        lo4: wp.array3d(dtype=wp.vec4), hi4: wp.array3d(dtype=wp.vec4),
+                        fwd: wp.array3d(dtype=wp.vec3),
                         solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
                         dtdx: float, store: int):
     """The RK2 trace of each cell centre and the semi-Lagrangian step of four cell-centred
     scalars (packed in ``a``, ``pack4``) in one launch. ``store`` = 0 writes the result to
-    o0..o3; ``store`` = 1 writes it packed to ``hat`` together with the departure point ``dep``
-    and the forward point ``fwd`` (for ``advect_cells_mc2``, the second MacCormack pass). Solid
-    cells keep their value. The first velocity sample, at the cell centre, reads the cell's six
-    faces (``cell_centre_velocity``)."""
+    o0..o3; ``store`` = 1 writes it packed to ``hat`` together with the range of the stencil it
+    came from (``lo4``, ``hi4``: the clamp of the MacCormack correction) and the forward point
+    ``fwd`` (for ``advect_cells_mc2``, the second MacCormack pass). Solid cells keep their value
+    (and their own value as the range). The first velocity sample, at the cell centre, reads the
+    cell's six faces (``cell_centre_velocity``)."""
     tid = wp.tid()
     c = decode(tid, a.shape[1], a.shape[2])
     i = c[0]
@@ -357,13 +359,16 @@ def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), 
     back = p - dtdx * v1
     own = a[i, j, k]
     val = own
+    lo = own
+    hi = own
     if solid[i, j, k] <= 0.5:
         val, lo, hi = stencil4(a, solid, back, open_lo, open_hi, ambient, own)
     if store == 1:
         v2 = sample_velocity(u, v, w, p + (0.5 * dtdx) * v0)
-        dep[i, j, k] = back
         fwd[i, j, k] = p + dtdx * v2
         hat[i, j, k] = val
+        lo4[i, j, k] = lo
+        hi4[i, j, k] = hi
     else:
         o0[i, j, k] = val[0]
         o1[i, j, k] = val[1]
@@ -374,14 +379,16 @@ def advect_cells_traced(u: wp.array3d(dtype=float), v: wp.array3d(dtype=float), 
 @wp.kernel(cuda_max_registers=ADVECT_MAX_REGISTERS)
 def advect_cells_mc2(a: wp.array3d(dtype=wp.vec4), h: wp.array3d(dtype=wp.vec4),
                      o0: wp.array3d(dtype=float), o1: wp.array3d(dtype=float), o2: wp.array3d(dtype=float),
-                     o3: wp.array3d(dtype=float), dep: wp.array3d(dtype=wp.vec3), fwd: wp.array3d(dtype=wp.vec3),
+                     o3: wp.array3d(dtype=float), lo4: wp.array3d(dtype=wp.vec4), hi4: wp.array3d(dtype=wp.vec4),
+                     fwd: wp.array3d(dtype=wp.vec3),
                      solid: wp.array3d(dtype=float), open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4,
                      use_mc: wp.vec4):
     """The second MacCormack pass (Selle et al. 2008), the reverse step and the clamped
     correction in one launch: b = the semi-Lagrangian step of the packed forward result h from
-    the forward point, o = clamp(h + (a - b)/2, range of the stencil of a at the departure point)
-    for the fields with use_mc = 1, o = h for the others (a packed by ``pack4``). The reverse step
-    needs no array of its own: b is interpolated where the correction needs it."""
+    the forward point, o = clamp(h + (a - b)/2, [lo4, hi4]) for the fields with use_mc = 1, o = h
+    for the others (a packed by ``pack4``; lo4 and hi4 the range of the stencil of a at the
+    departure point, stored by the forward pass, so that this pass interpolates once). The reverse
+    step needs no array of its own: b is interpolated where the correction needs it."""
     tid = wp.tid()
     c = decode(tid, a.shape[1], a.shape[2])
     i = c[0]
@@ -392,8 +399,7 @@ def advect_cells_mc2(a: wp.array3d(dtype=wp.vec4), h: wp.array3d(dtype=wp.vec4),
     if solid[i, j, k] <= 0.5:
         hat = h[i, j, k]
         bar, blo, bhi = stencil4(h, solid, fwd[i, j, k], open_lo, open_hi, ambient, hat)
-        val, lo, hi = stencil4(a, solid, dep[i, j, k], open_lo, open_hi, ambient, own)
-        corr = wp.min(wp.max(hat + 0.5 * (own - bar), lo), hi)
+        corr = wp.min(wp.max(hat + 0.5 * (own - bar), lo4[i, j, k]), hi4[i, j, k])
         res = hat + wp.cw_mul(use_mc, corr - hat)
     o0[i, j, k] = res[0]
     o1[i, j, k] = res[1]

@@ -64,14 +64,17 @@ class _Advector:
         self.open_lo = wp.vec3i(*lo)
         self.open_hi = wp.vec3i(*hi)
         z3 = lambda s: wp.zeros(s, dtype=float, device=device)  # noqa: E731
-        self.dep_cell = wp.zeros(grid.shape if cell_mc else (1, 1, 1), dtype=wp.vec3, device=device)
-        """Departure points of the cell centres [cell-index coordinates], shape (nx, ny, nz)
-        (MacCormack; the semi-Lagrangian step traces inside its kernel)."""
-        self.dep_cell_fwd = wp.zeros(grid.shape, dtype=wp.vec3, device=device) if cell_mc else None
+        mc_shape = grid.shape if cell_mc else (1, 1, 1)
+        self.cell_lo = wp.zeros(mc_shape, dtype=wp.vec4, device=device)
+        """Smallest of the four fields over the stencil at each cell centre's departure point,
+        packed (MacCormack's clamp; the semi-Lagrangian step traces inside its kernel)."""
+        self.cell_hi = wp.zeros(mc_shape, dtype=wp.vec4, device=device)
+        """Largest of the four fields there, packed."""
+        self.dep_cell_fwd = wp.zeros(mc_shape, dtype=wp.vec3, device=device)
         """Forward-traced points of the cell centres (MacCormack's reverse step)."""
         self.packed = wp.zeros(grid.shape, dtype=wp.vec4, device=device)
         """The four advected fields packed per cell (``kernels.pack4``), shape (nx, ny, nz), vec4."""
-        self.cell_hat = wp.zeros(grid.shape if cell_mc else (1, 1, 1), dtype=wp.vec4, device=device)
+        self.cell_hat = wp.zeros(mc_shape, dtype=wp.vec4, device=device)
         """Forward semi-Lagrangian results of the four fields, packed (MacCormack)."""
         fs = _face_shapes(grid.shape)
         # the semi-Lagrangian velocity traces each face inside its advection kernel
@@ -84,21 +87,22 @@ class _Advector:
         """Advect four cell-centred fields ins -> outs with the MAC velocity (u, v, w) at the start
         of the step; ``schemes`` and ``ambients`` (inflow value through open faces) per field.
         The four fields are first packed per cell (``kernels.pack4``). Then, semi-Lagrangian only:
-        one launch (trace and step); with a MacCormack field: two, the forward step (storing the
-        departure and forward points) and the reverse step with the clamped correction."""
+        one launch (trace and step); with a MacCormack field: two, the forward step (storing its
+        result, the range of its stencil and the forward point) and the reverse step with the
+        clamped correction."""
         lo, hi, d = self.open_lo, self.open_hi, self.device
         amb = wp.vec4(*[float(a) for a in ambients])
         mc = [1.0 if sc == "maccormack" else 0.0 for sc in schemes]
         a, hat = self.packed, self.cell_hat
         _launch(K.pack4, a, [*ins, a], d)
         if not any(mc):
-            _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.dep_cell, self.dep_cell, solid, lo, hi,
-                                               amb, dtdx, 0], d)
+            _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.cell_lo, self.cell_hi, self.dep_cell_fwd,
+                                               solid, lo, hi, amb, dtdx, 0], d)
             return
-        _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.dep_cell, self.dep_cell_fwd, solid, lo, hi,
-                                           amb, dtdx, 1], d)
-        _launch(K.advect_cells_mc2, a, [a, hat, *outs, self.dep_cell, self.dep_cell_fwd, solid, lo, hi, amb,
-                                        wp.vec4(*mc)], d)
+        _launch(K.advect_cells_traced, a, [u, v, w, a, *outs, hat, self.cell_lo, self.cell_hi, self.dep_cell_fwd,
+                                           solid, lo, hi, amb, dtdx, 1], d)
+        _launch(K.advect_cells_mc2, a, [a, hat, *outs, self.cell_lo, self.cell_hi, self.dep_cell_fwd, solid, lo, hi,
+                                        amb, wp.vec4(*mc)], d)
 
     def velocity(self, u, v, w, outs, dtdx, scheme):
         """Self-advection of the MAC velocity (u, v, w) -> outs."""

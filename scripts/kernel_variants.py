@@ -146,7 +146,8 @@ def run(res, device, count, log, parts):
     packed = wp.zeros(shape, dtype=wp.vec4, device=device)
     hat = wp.zeros(shape, dtype=wp.vec4, device=device)
     out = [z3() for _ in range(4)]
-    dep = wp.zeros(shape, dtype=wp.vec3, device=device)
+    lo4 = wp.zeros(shape, dtype=wp.vec4, device=device)
+    hi4 = wp.zeros(shape, dtype=wp.vec4, device=device)
     fwd = wp.zeros(shape, dtype=wp.vec3, device=device)
     u, v, w = f.u, f.v, f.w
     rec = {"res": res, "cells": n, "variants": {}}
@@ -154,9 +155,9 @@ def run(res, device, count, log, parts):
     def fused(kt, km):
         def go():
             wp.launch(K.pack4, n, [*ins, packed], device=device)
-            wp.launch(kt, n, [u, v, w, packed, *out, hat, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1],
+            wp.launch(kt, n, [u, v, w, packed, *out, hat, lo4, hi4, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1],
                       device=device)
-            wp.launch(km, n, [packed, hat, *out, dep, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
+            wp.launch(km, n, [packed, hat, *out, lo4, hi4, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
                       device=device)
         return go
 
@@ -263,7 +264,8 @@ def run(res, device, count, log, parts):
         t["max_rel_diff"] = float(np.max(np.abs(got - reference)) / max(float(np.max(np.abs(reference))), 1e-30))
         rec["variants"][name] = t
         log(f"{res}^3 {name}: {t.get('total_ms', float('nan')):.4f} ms (rel diff {t['max_rel_diff']:.2g})")
-    rec["poisson"] = poisson(res, device, log)
+    if "poisson" in parts:
+        rec["poisson"] = poisson(res, device, log)
     return rec
 
 
