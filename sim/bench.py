@@ -52,7 +52,10 @@ BYTES_PER_CELL = {
     "advection": 48,
     # MacCormack (advect_cells_traced + advect_cells_mc2): the forward pass as above plus the
     # departure and forward points written (24 B); the reverse-and-correct pass reads the four
-    # scalars, the four forward results, both points and the occupancy and writes four results (76 B)
+    # scalars, the four forward results, both points and the occupancy and writes four results
+    # (76 B). The kernels store the clamp range of the forward stencil (two vec4) instead of the
+    # departure point, 40 B a cell more across the two passes, which the model leaves out like
+    # pack4, so that the figure still compares across releases
     "advection_maccormack": 148,
     # one red-black Gauss-Seidel sweep (both colours) of the finest level: per colour x read and
     # written, b read and the one-byte diagonal (13 B), as whole cache lines since the colours
