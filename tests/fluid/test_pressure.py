@@ -400,8 +400,9 @@ def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boun
 def test_split_first_sweep_equals_the_fused_one(device, shape, boundary):
     """The first red-black sweep split in two launches (``first_red``, then a black half sweep;
     ``split_first_cells``) gives the z and the solve of the fused ``smooth_first``: the same values
-    summed in the same order, so bit for bit on the CPU; levels of every size split with 1, none
-    with 0, the finest alone with its cell count."""
+    summed in the same order, so bit for bit on the CPU; every level launched on its own splits
+    with 1 (the one-launch small levels, ``vcycle_small``, never do), none with 0, the finest
+    alone with its cell count."""
     solid = obstacle(shape)
     rng = np.random.default_rng(7)
     r = rng.standard_normal(shape).astype(np.float32) * (solid <= 0.5)
