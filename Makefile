@@ -14,6 +14,8 @@ demo: setup
 	@echo "demo output: $(abspath $(DEMO_OUT)) (run.json, VDB frames, meshes)"
 
 test: setup
+	@.venv/bin/lint-imports --no-cache >/dev/null || { .venv/bin/lint-imports --no-cache; exit 1; }
+	@echo "make test: import layers kept (sim > coupling > fluid | solid; lint-imports)"
 	@$(PY) -m pytest -q tests; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests" >&2; exit 1; fi; exit $$rc
 

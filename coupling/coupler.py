@@ -21,9 +21,12 @@ import math
 import numpy as np
 import warp as wp
 
+from fluid.state import FluidPort
+from solid.pose import DevicePose, Pose
+
 from . import kernels as K
 from .ffd import FFDProxy
-from solid.pose import Pose
+from .state import CoupledSolidState, CouplerState
 
 
 class CoupledSolid:
@@ -40,7 +43,7 @@ class CoupledSolid:
         fuel_injected: (1,) float64: fuel mass injected into the fluid so far [kg].
     """
 
-    def __init__(self, name, body, config, fluid, device):
+    def __init__(self, name, body, config, port, device):
         self.name = name
         self.body = body
         ffd = config.ffd
@@ -54,6 +57,8 @@ class CoupledSolid:
         lo, hi = body.local_bounds()
         self.proxy = FFDProxy(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), ffd, device=device)
         self.pose = Pose.from_spec(config.pose)
+        self.device_pose = DevicePose(self.pose, device)
+        """The pose's device copies (``solid.pose.DevicePose``)."""
         # fuel yield of each material id (0: the body's material, 1: a match head's)
         self.fuel_yield = wp.array([body.material.fuel_yield, body.head_material.fuel_yield], dtype=float,
                                    device=device)
@@ -61,48 +66,50 @@ class CoupledSolid:
                                               body.head_material.ignition_temperature], dtype=float, device=device)
         lat = self.proxy.lattice
         n = lat.vertex_count
-        self.pose_R = wp.zeros(1, dtype=wp.mat33, device=device)
-        self.pose_v = wp.zeros(3, dtype=wp.vec3, device=device)
+        self.pose_R = self.device_pose.R
+        self.pose_v = self.device_pose.v
         self.vertex_velocity = wp.zeros(n, dtype=wp.vec3, device=device)
         self.previous_vertices = wp.clone(lat.deformed)
-        self.world_phi = wp.zeros(fluid.temperature.shape, dtype=float, device=device)
+        self.world_phi = wp.zeros(port.grid.shape, dtype=float, device=device)
         self.fuel_injected = wp.zeros(1, dtype=wp.float64, device=device)
         self.aabb = wp.zeros(2, dtype=wp.vec3, device=device)
         self.rest_lattice_world = None
         self.set_pose(0.0)
         self.rest_lattice_world = self.lattice_world()
+        self.state = CoupledSolidState(deformed=lat.deformed, previous_vertices=self.previous_vertices,
+                                       vertex_velocity=self.vertex_velocity, fuel_injected=self.fuel_injected,
+                                       deformer=self.proxy.deformer.state_arrays())
+        """What a checkpoint saves of this solid's coupling (``coupling.state.CoupledSolidState``)."""
 
     def set_pose(self, t: float) -> None:
         """Upload the pose at time t (host -> device copies only; no host read)."""
-        R, x = self.pose.at(t)
-        v, w = self.pose.velocity(t)
-        self.pose_R.assign(wp.array([wp.mat33(*R.reshape(-1).tolist())], dtype=wp.mat33, device="cpu"))
-        self.pose_v.assign(wp.array(np.stack([x, v, w]).astype(np.float32), dtype=wp.vec3, device="cpu"))
+        self.device_pose.upload(t)
 
     def lattice_world(self) -> np.ndarray:
         """(V, 3) lattice vertices in world space [m] (host read)."""
-        R = self.pose_R.numpy()[0]
-        t = self.pose_v.numpy()[0]
-        return self.proxy.lattice.deformed.numpy() @ R.T + t
+        return self.device_pose.world(self.proxy.lattice.deformed.numpy())
 
 
 class Coupler:
-    """Couples ``fluid`` (a ``fluid.FluidSolver``) with ``bodies`` (name -> ``solid.SolidBody``).
+    """Couples the fluid, seen only through its ``port`` (``fluid.FluidPort``: the arrays coupling
+    reads and writes), with ``bodies`` (name -> ``solid.SolidBody``).
 
     Args:
-        fluid: the world-space fluid solver.
+        port: the fluid's ``FluidPort`` (``FluidSolver.port``).
         bodies: solid name -> body.
         configs: solid name -> its scene configuration (``pose``, ``ffd``).
         device: Warp device.
     """
 
-    def __init__(self, fluid, bodies: dict, configs: dict, device):
-        self.fluid = fluid
+    def __init__(self, port: FluidPort, bodies: dict, configs: dict, device):
+        if not isinstance(port, FluidPort):
+            raise ValueError(f"Coupler.port must be a fluid.FluidPort (FluidSolver.port), got {type(port).__name__}")
+        self.port = port
         self.device = device
-        self.solids = {name: CoupledSolid(name, bodies[name], configs[name], fluid, device) for name in bodies}
-        self.substeps = 0
-        self._time = 0.0
-        g = fluid.grid
+        self.solids = {name: CoupledSolid(name, bodies[name], configs[name], port, device) for name in bodies}
+        self.state = CouplerState()
+        """The coupler's clock and substep count (``coupling.state.CouplerState``)."""
+        g = port.grid
         self._f_origin = wp.vec3(*[float(o) for o in g.origin])
         self._f_dx = float(g.dx)
         self._f_shape = tuple(int(n) for n in g.shape)
@@ -110,20 +117,37 @@ class Coupler:
         #: one fluid cell, so both land in the gas next to the solid rather than in its cells
         self.gas_offset = float(g.dx)
 
+    substeps = property(lambda self: self.state.substeps, lambda self, n: setattr(self.state, "substeps", int(n)),
+                        doc="Substeps run so far (``state.substeps``).")
+
+    def states(self) -> dict:
+        """name -> state of the coupler ("coupling") and of each coupled solid ("coupling:NAME")."""
+        out = {"coupling": self.state}
+        out.update({f"coupling:{name}": cs.state for name, cs in self.solids.items()})
+        return out
+
+    def restored(self) -> None:
+        """After a checkpoint restored the states: refresh what is derived from them (the deformed
+        tets and their BVH from the lattice; the poses at the restored time)."""
+        for cs in self.solids.values():
+            cs.proxy.tetmap.update()
+        self.upload_poses(self.state.time)
+
     # -- the substep ------------------------------------------------------------------------------
     def upload_poses(self, t: float, scripted_only: bool = False) -> None:
         """Host -> device copies of the poses at time t, no host read (a captured substep runs this
         before each replay, outside the graph). ``scripted_only``: skip fixed and held poses, which
         were uploaded at construction and never change."""
-        self._time = t
+        self.state.time = t
         for cs in self.solids.values():
             if not scripted_only or cs.pose.kind == "scripted":
                 cs.set_pose(t)
 
     def pre_fluid(self, dt: float, t: float, upload_pose: bool = True) -> None:
         """Step 1: geometry, solid -> fluid (step 2, the pyrolysis fuel, closes ``post_fluid``)."""
-        f = self.fluid
+        f = self.port
         nx, ny, nz = self._f_shape
+        self.substeps += 1
         f.solid.zero_()
         f.solid_velocity.zero_()
         if upload_pose:
@@ -144,38 +168,55 @@ class Coupler:
                        s_origin, float(body.dx), sx, sy, sz, body.phi, 3.0 * self._f_dx,
                        f.solid, f.solid_velocity, cs.world_phi], device=self.device)
 
-    def post_fluid(self, dt: float, t: float, timer=None) -> None:
+    def post_fluid(self, dt: float, t: float) -> None:
         """Steps 4-6 and 2: gas heat -> solid, solid step, its pyrolysis fuel -> fluid, FFD update."""
-        f = self.fluid
-        nx, ny, nz = self._f_shape
-        self.substeps += 1
+        for _, run in self.post_fluid_stages(dt, t):
+            run()
+
+    def post_fluid_stages(self, dt: float, t: float) -> list:
+        """``post_fluid`` as named stages in order, [(name, run)], per solid: "heat" (the gas
+        temperature at the forward-mapped surface -> the solid's ``gas_temperature``), "solid"
+        (the solid step) and "fuel_ffd" (its pyrolysis fuel into the fluid, the FFD update)."""
+        out = []
         for cs in self.solids.values():
-            if timer:  # benchmark stage marks (None: no cost)
-                timer("ffd_exchange")
-            body = cs.body
-            sx, sy, sz = body.shape
-            s_origin = wp.vec3(*[float(o) for o in body.origin])
-            wp.launch(K.sample_gas_temperature, sx * sy * sz,
-                      [s_origin, float(body.dx), sx, sy, sz, body.phi, 2.0 * float(body.dx), self.gas_offset,
-                       *self._forward_args(cs), cs.pose_R, cs.pose_v,
-                       self._f_origin, self._f_dx, nx, ny, nz, f.temperature, body.gas_temperature],
-                      device=self.device)
-            if timer:
-                timer("solid")
-            body.step(dt)  # reinitialises its level set itself when the surface has moved a cell
-            if timer:
-                timer("ffd_exchange")
-            # step 2 of the next substep, done here so the books close at every frame boundary:
-            # the mass this step released goes into the fluid before anything else reads it
-            wp.launch(K.inject_fuel, sx * sy * sz,
-                      [s_origin, float(body.dx), sx, sy, sz, body.phi, body.mass_lost, body.material_id,
-                       cs.fuel_yield, body.temperature, cs.ignition_temperature, self.gas_offset,
-                       *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx, nx, ny, nz, f.solid, f.fuel, f.temperature, cs.fuel_injected],
-                      device=self.device)
-            cs.proxy.update(body, dt)
-            wp.launch(K.lattice_velocity, cs.proxy.lattice.vertex_count,
-                      [cs.proxy.lattice.deformed, cs.previous_vertices, 1.0 / dt, cs.vertex_velocity],
-                      device=self.device)
+            out += [("heat", lambda cs=cs: self._sample_heat(cs)),
+                    ("solid", lambda cs=cs: cs.body.step(dt)),  # reinitialises its level set itself
+                    ("fuel_ffd", lambda cs=cs: self._inject_and_deform(cs, dt))]
+        return out
+
+    @staticmethod
+    def _solid_grid(body) -> tuple:
+        """(origin, dx, sx, sy, sz) of a body's local grid as kernel arguments."""
+        sx, sy, sz = body.shape
+        return wp.vec3(*[float(o) for o in body.origin]), float(body.dx), sx, sy, sz
+
+    def _sample_heat(self, cs) -> None:
+        f = self.port
+        nx, ny, nz = self._f_shape
+        body = cs.body
+        grid = self._solid_grid(body)
+        wp.launch(K.sample_gas_temperature, body.phi.size,
+                  [*grid, body.phi, 2.0 * float(body.dx), self.gas_offset,
+                   *self._forward_args(cs), cs.pose_R, cs.pose_v,
+                   self._f_origin, self._f_dx, nx, ny, nz, f.temperature, body.gas_temperature],
+                  device=self.device)
+
+    def _inject_and_deform(self, cs, dt: float) -> None:
+        # step 2 of the next substep, done here so the books close at every frame boundary:
+        # the mass this step released goes into the fluid before anything else reads it
+        f = self.port
+        nx, ny, nz = self._f_shape
+        body = cs.body
+        wp.launch(K.inject_fuel, body.phi.size,
+                  [*self._solid_grid(body), body.phi, body.mass_lost, body.material_id,
+                   cs.fuel_yield, body.temperature, cs.ignition_temperature, self.gas_offset,
+                   *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx, nx, ny, nz,
+                   f.solid, f.fuel, f.temperature, cs.fuel_injected],
+                  device=self.device)
+        cs.proxy.update(body, dt)
+        wp.launch(K.lattice_velocity, cs.proxy.lattice.vertex_count,
+                  [cs.proxy.lattice.deformed, cs.previous_vertices, 1.0 / dt, cs.vertex_velocity],
+                  device=self.device)
 
     def apply_hot_region(self, lo, hi, temperature: float) -> None:
         """An igniter touching the solids: the world box [lo, hi] [m], taken into each solid's local
@@ -183,7 +224,7 @@ class Coupler:
         ignition happens before the solid bends), holds the solid at least at ``temperature`` [K]."""
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         for cs in self.solids.values():
-            R, t = cs.pose.at(0.0) if cs.pose.kind != "scripted" else cs.pose.at(self._time)
+            R, t = cs.pose.at(0.0) if cs.pose.kind != "scripted" else cs.pose.at(self.state.time)
             local = (corners - t) @ R  # R^T (x - t) for each corner
             cs.body.apply_hot_region(local.min(axis=0), local.max(axis=0), temperature)
 
@@ -212,7 +253,7 @@ class Coupler:
         """Per solid: the body's books, the lattice in world space, and the bend measures."""
         solids = {}
         total = 0.0
-        up = -np.asarray(self.fluid.gravity, dtype=float)
+        up = -np.asarray(self.port.gravity, dtype=float)
         up = up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.array([0.0, 1.0, 0.0])
         for name, cs in self.solids.items():
             injected = float(cs.fuel_injected.numpy()[0])

@@ -7,39 +7,11 @@ lives in device arrays (``pose_R[0]``; ``pose_v[0]`` = t, ``pose_v[1]`` = linear
 """
 import warp as wp
 
+from fluid.sampling import cell_stencil, sample_cell_centred
+
 from .ffd.kernels_tet import forward_point, inverse_point
 
-
-@wp.func
-def cell_stencil(origin: wp.vec3, dx: float, nx: int, ny: int, nz: int, x: wp.vec3):
-    """The trilinear stencil of a cell-centred grid at world point x (clamped to the grid): its
-    lowest cell (i, j, k) and the fractions (fx, fy, fz) toward the next cells."""
-    g = (x - origin) / dx - wp.vec3(0.5)
-    gx = wp.clamp(g[0], 0.0, float(nx - 1))
-    gy = wp.clamp(g[1], 0.0, float(ny - 1))
-    gz = wp.clamp(g[2], 0.0, float(nz - 1))
-    i = wp.min(int(gx), nx - 2)
-    j = wp.min(int(gy), ny - 2)
-    k = wp.min(int(gz), nz - 2)
-    return wp.vec3i(i, j, k), wp.vec3(gx - float(i), gy - float(j), gz - float(k))
-
-
-@wp.func
-def sample_cell_centred(f: wp.array3d(dtype=float), origin: wp.vec3, dx: float, nx: int, ny: int, nz: int,
-                        x: wp.vec3):
-    """Trilinear sample of a cell-centred grid at world point x (clamped to the grid)."""
-    c, w = cell_stencil(origin, dx, nx, ny, nz, x)
-    i = c[0]
-    j = c[1]
-    k = c[2]
-    fx = w[0]
-    fy = w[1]
-    fz = w[2]
-    c00 = f[i, j, k] * (1.0 - fx) + f[i + 1, j, k] * fx
-    c10 = f[i, j + 1, k] * (1.0 - fx) + f[i + 1, j + 1, k] * fx
-    c01 = f[i, j, k + 1] * (1.0 - fx) + f[i + 1, j, k + 1] * fx
-    c11 = f[i, j + 1, k + 1] * (1.0 - fx) + f[i + 1, j + 1, k + 1] * fx
-    return (c00 * (1.0 - fy) + c10 * fy) * (1.0 - fz) + (c01 * (1.0 - fy) + c11 * fy) * fz
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
@@ -133,10 +105,9 @@ def solid_geometry(
     ``band`` and zeroes ``solid`` and ``solid_velocity`` before (coalesced fills)."""
     c = wp.tid()
     # i fastest on purpose: a warp then covers 32 cells along x, and only the cells inside the
-    # lattice's bounds do the costly inverse mapping. Measured on an H100 at 256^3 with the match
-    # along x: 0.72 ms this way, 3.2 ms with k fastest (warps that straddle the thin bounds across
-    # z, at 158 registers a thread and 4 % occupancy). In this order a write is one sector per
-    # cell, so the cells outside the bounds (almost all) write nothing
+    # lattice's bounds do the costly inverse mapping (measured faster on a GPU for a match along
+    # x than k fastest, whose warps straddle the thin bounds across z). In this order a write is
+    # one sector per cell, so the cells outside the bounds (almost all) write nothing
     i = c % nx
     j = (c // nx) % ny
     k = c // (nx * ny)

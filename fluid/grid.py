@@ -121,3 +121,16 @@ class FluidGrid:
 
     def __repr__(self) -> str:
         return f"FluidGrid(shape={self.shape}, dx={self.dx}, origin={self.origin}, boundary={self.boundary})"
+
+
+def face_shapes(shape):
+    """Shapes of the MAC velocity arrays (u, v, w) of a grid of ``shape`` cells."""
+    nx, ny, nz = shape
+    return ((nx + 1, ny, nz), (nx, ny + 1, nz), (nx, ny, nz + 1))
+
+
+def zeros_like_grid(grid: FluidGrid, device, dtype=float):
+    """A zero cell-centred Warp array (nx, ny, nz) of ``dtype`` on ``device``."""
+    import warp as wp
+
+    return wp.zeros(grid.shape, dtype=dtype, device=device)

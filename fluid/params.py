@@ -31,6 +31,13 @@ from dataclasses import dataclass, field
 
 ADVECTION_SCHEMES = ("semi_lagrangian", "maccormack")
 
+DEFAULT_GRAVITY = (0.0, -9.81, 0.0)
+"""Gravitational acceleration [m/s^2] where a scene or caller gives none: 9.81 m/s^2 along -y.
+Nothing in firesim assumes an up axis; this is only the default of the vector."""
+
+DEFAULT_AMBIENT_TEMPERATURE = 293.15
+"""Ambient air temperature [K] where a scene or caller gives none."""
+
 
 def _f(default, unit, doc, **bounds):
     return field(default=default, metadata={"unit": unit, "doc": doc, **bounds})

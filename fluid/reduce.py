@@ -1,4 +1,4 @@
-"""Block reductions: how firesim's kernels sum or take the maximum over a whole grid.
+"""Launch helpers and block reductions: how firesim's kernels sum or take the maximum over a whole grid.
 
 A reduction kernel is a tiled launch of ``blocks`` blocks of ``BLOCK_DIM`` threads (one thread per
 block on the CPU, where Warp runs a block as a single lane). Each thread walks a grid-stride share
@@ -12,6 +12,8 @@ import math
 from typing import Any
 
 import warp as wp
+
+wp.set_module_options({"enable_backward": False})
 
 BLOCK_DIM = 256
 """Threads per block on CUDA (Warp's default block size, so no module is compiled twice)."""
@@ -29,6 +31,16 @@ def reduction_blocks(device, n: int) -> int:
     if device.is_cpu:
         return min(n, CPU_BLOCKS)
     return max(1, min(math.ceil(n / BLOCK_DIM), BLOCKS_PER_SM * max(int(device.sm_count), 1)))
+
+
+def launch(kernel, arr, inputs: list, device) -> None:
+    """Launches the per-item ``kernel`` flat over the items of ``arr`` (one thread per cell or face)."""
+    wp.launch(kernel, dim=arr.size, inputs=inputs, device=device)
+
+
+def launch_reduce_over(kernel, arr, inputs: list, device) -> None:
+    """A reduction ``kernel`` over the items of ``arr`` (``launch_reduce`` with ``n = arr.size``)."""
+    launch_reduce(kernel, arr.size, inputs, device)
 
 
 def launch_reduce(kernel, n: int, inputs: list, device, blocks: int | None = None) -> None:

@@ -1,12 +1,17 @@
-"""Checkpoints: every Warp array and plain number held by the simulation's objects, saved so that
-a resumed run continues bit for bit where the checkpoint was taken.
+"""Checkpoints: the typed states of the simulation's parts, saved so that a resumed run continues
+bit for bit where the checkpoint was taken.
 
-State is gathered by walking the attributes of the fluid solver, the solids and the coupler (and
-the firesim objects they own), so a new array in any of them is checkpointed without a list to
-keep in step. Arrays are restored in place (``assign``), which keeps captured CUDA graphs valid.
+What is saved is exactly the fields of the parts' state dataclasses (``Simulation.states()``:
+``fluid.FluidState``, each ``solid.SolidState``, ``coupling.state.CouplerState`` and each
+``coupling.state.CoupledSolidState``), nothing found by walking attributes, so scratch buffers
+stay out and renaming a private attribute cannot break resume. A field is a Warp array (restored
+in place with ``assign``, which keeps captured CUDA graphs valid), a numpy array, a number, a bool,
+or a dict / list of arrays. The file carries ``FORMAT_VERSION``; a checkpoint of another format,
+scene or release is refused with a message, never half restored.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -14,51 +19,42 @@ import warp as wp
 
 from .output.files import commit, temp_path_for
 
-_OWN_PACKAGES = ("fluid", "solid", "coupling", "sim")
+FORMAT_VERSION = 2
+"""Version of the checkpoint layout (1: every attribute walked; 2: typed states)."""
+
+_VERSION_KEY = "__format_version__"
 _SCALARS = (int, float, np.integer, np.floating)
 
 
-def _owned(obj) -> bool:
-    mod = type(obj).__module__.split(".")[0]
-    return mod in _OWN_PACKAGES and hasattr(obj, "__dict__")
-
-
-def walk(objs: dict):
-    """Yield (key, owner, attribute, value) for every array and number reachable from ``objs``."""
-    seen = set()
-
-    def visit(prefix, obj):
-        if id(obj) in seen:
-            return
-        seen.add(id(obj))
-        for name, value in sorted(vars(obj).items()):
-            key = f"{prefix}.{name}"
-            if isinstance(value, wp.array):
-                yield key, obj, name, value
-            elif isinstance(value, np.ndarray) and value.dtype != object:
-                yield key, obj, name, value
-            elif isinstance(value, _SCALARS) and not isinstance(value, bool):
-                yield key, obj, name, value
-            elif isinstance(value, bool):
-                yield key, obj, name, value
-            elif _owned(value):
-                yield from visit(key, value)
-            elif isinstance(value, (list, tuple, dict)):
-                items = value.items() if isinstance(value, dict) else enumerate(value)
+def walk(states: dict):
+    """Yield (key, owner, name, value) for every field of the state dataclasses in ``states``
+    (prefix -> dataclass), in a fixed order (prefixes as given, fields by name); dict and list
+    fields yield their items with ``owner`` the container."""
+    for prefix, state in states.items():
+        if not dataclasses.is_dataclass(state):
+            raise TypeError(f"checkpoint: {prefix} is a {type(state).__name__}, not a state dataclass")
+        for f in sorted(dataclasses.fields(state), key=lambda f: f.name):
+            value = getattr(state, f.name)
+            key = f"{prefix}.{f.name}"
+            if isinstance(value, (dict, list, tuple)):
+                items = sorted(value.items()) if isinstance(value, dict) else enumerate(value)
                 for i, item in items:
-                    if isinstance(item, wp.array):
-                        yield f"{key}[{i}]", value, i, item
-                    elif _owned(item):
-                        yield from visit(f"{key}[{i}]", item)
-
-    for prefix, obj in objs.items():
-        yield from visit(prefix, obj)
+                    yield f"{key}[{i}]", value, i, item
+            else:
+                yield key, state, f.name, value
 
 
-def save(path: str, objs: dict, extra: dict) -> None:
-    data = {}
-    for key, _, _, value in walk(objs):
-        data[key] = value.numpy() if isinstance(value, wp.array) else np.asarray(value)
+def save(path: str, states: dict, extra: dict) -> None:
+    """Write the states and the ``extra`` numbers to ``path`` atomically (a temporary file renamed
+    into place: an interrupted save leaves the previous checkpoint intact)."""
+    data = {_VERSION_KEY: np.asarray(FORMAT_VERSION)}
+    for key, _, _, value in walk(states):
+        if isinstance(value, wp.array):
+            data[key] = value.numpy()
+        elif isinstance(value, (np.ndarray, bool) + _SCALARS):
+            data[key] = np.asarray(value)
+        else:
+            raise TypeError(f"checkpoint: state field {key} holds a {type(value).__name__}")
     for k, v in extra.items():
         data[f"__extra__.{k}"] = np.asarray(v)
     tmp = temp_path_for(path)
@@ -72,35 +68,61 @@ def save(path: str, objs: dict, extra: dict) -> None:
         raise
 
 
-def load(path: str, objs: dict) -> dict:
-    """Restore ``objs`` from ``path``; returns the extra values. Raises ValueError on a mismatch."""
+def load(path: str, states: dict) -> dict:
+    """Restore ``states`` from ``path``; returns the extra values. Raises ValueError, before
+    changing anything, when the file is of another format or does not match the states."""
     with np.load(path) as z:
         data = {k: z[k] for k in z.files}
-    for key, owner, name, value in walk(objs):
-        if key not in data:
-            raise ValueError(f"checkpoint {path} has no entry {key!r}: it was written by a different scene "
-                             f"or by another version of firesim; use --force to start over")
-        saved = data[key]
+    version = int(data[_VERSION_KEY]) if _VERSION_KEY in data else 1
+    if version != FORMAT_VERSION:
+        raise ValueError(f"checkpoint {path} has format {version}, this firesim reads format {FORMAT_VERSION}; "
+                         f"use --force to start over")
+    entries = list(walk(states))
+    expected = {key for key, *_ in entries}
+    saved = {k for k in data if not k.startswith("__")}
+    if expected != saved:
+        missing, unknown = sorted(expected - saved), sorted(saved - expected)
+        raise ValueError(f"checkpoint {path} does not match this scene: "
+                         + (f"missing {missing[:5]}" if missing else "")
+                         + ("; " if missing and unknown else "")
+                         + (f"unexpected {unknown[:5]}" if unknown else "")
+                         + "; it was written by a different scene or by another version of firesim; "
+                           "use --force to start over")
+    for key, _, _, value in entries:
+        if isinstance(value, (wp.array, np.ndarray)) and tuple(data[key].shape) != _host_shape(value):
+            raise ValueError(f"checkpoint {path}: {key} has shape {data[key].shape}, expected {_host_shape(value)}")
+    for key, owner, name, value in entries:
+        saved_value = data[key]
         if isinstance(value, wp.array):
-            if tuple(saved.shape) != tuple(value.numpy().shape):
-                raise ValueError(f"checkpoint {path}: {key} has shape {saved.shape}, expected {value.shape}")
-            value.assign(wp.array(saved, dtype=value.dtype, device="cpu"))
-        elif isinstance(value, np.ndarray):
-            setattr(owner, name, saved.copy())
+            value.assign(wp.array(saved_value, dtype=value.dtype, device="cpu"))
+            continue
+        if isinstance(value, np.ndarray):
+            new = saved_value.copy()
         elif isinstance(value, bool):
-            setattr(owner, name, bool(saved))
+            new = bool(saved_value)
         elif isinstance(value, (int, np.integer)):
-            setattr(owner, name, int(saved))
+            new = int(saved_value)
         else:
-            setattr(owner, name, float(saved))
+            new = float(saved_value)
+        if isinstance(owner, (dict, list)):
+            owner[name] = new
+        else:
+            setattr(owner, name, new)
     return {k[len("__extra__."):]: data[k] for k in data if k.startswith("__extra__.")}
+
+
+def _host_shape(value) -> tuple:
+    """The numpy shape of a Warp or numpy array (a Warp vector or matrix dtype adds its axes)."""
+    if isinstance(value, np.ndarray):
+        return tuple(value.shape)
+    return tuple(value.shape) + tuple(getattr(value.dtype, "_shape_", ()))
 
 
 _FLOAT_SCALARS = (wp.float16, wp.float32, wp.float64)
 
 
-def nonfinite(objs: dict):
-    """(key) of the first float array holding a NaN or Inf, or None.
+def nonfinite(states: dict):
+    """The key of the first float array (in ``walk`` order) holding a NaN or Inf, or None.
 
     The test runs on each array's device (``fluid.reduce.flag_nonfinite``, one flag per array)
     and the host reads the flags once, so a GPU run does not copy its fields to the host every
@@ -108,7 +130,7 @@ def nonfinite(objs: dict):
     from fluid.reduce import flag_nonfinite
 
     checked = []  # (key, Warp array or None, host verdict), in walk order
-    for key, _, _, value in walk(objs):
+    for key, _, _, value in walk(states):
         if isinstance(value, wp.array):
             scalar = getattr(value.dtype, "_wp_scalar_type_", value.dtype)  # a vector's or matrix's scalar
             if scalar in _FLOAT_SCALARS and value.size > 0:

@@ -118,13 +118,18 @@ def run_name(manifest: dict, run_dir: str) -> str:
 
 
 def ambient_temperature(manifest: dict) -> float:
-    """Ambient air temperature [K] from the resolved scene (293.15 K where absent)."""
-    return float(((manifest.get("scene") or {}).get("domain") or {}).get("ambient_temperature", 293.15))
+    """Ambient air temperature [K] from the resolved scene (the scene default where absent)."""
+    from fluid.params import DEFAULT_AMBIENT_TEMPERATURE
+
+    return float(((manifest.get("scene") or {}).get("domain") or {}).get("ambient_temperature",
+                                                                        DEFAULT_AMBIENT_TEMPERATURE))
 
 
 def gravity(manifest: dict) -> np.ndarray:
-    """Gravity vector [m/s^2] from the resolved scene ((0, -9.81, 0) where absent)."""
-    g = ((manifest.get("scene") or {}).get("domain") or {}).get("gravity", (0.0, -9.81, 0.0))
+    """Gravity vector [m/s^2] from the resolved scene (the scene default where absent)."""
+    from fluid.params import DEFAULT_GRAVITY
+
+    g = ((manifest.get("scene") or {}).get("domain") or {}).get("gravity", DEFAULT_GRAVITY)
     return np.asarray(g, dtype=float)
 
 

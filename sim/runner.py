@@ -124,7 +124,8 @@ class Runner:
         if not os.path.isfile(self.checkpoint_path):
             self.manifest["frames"] = []
             return
-        extra = checkpoint.load(self.checkpoint_path, self.sim.checked_objects())
+        extra = checkpoint.load(self.checkpoint_path, self.sim.states())
+        self.sim.restored()
         frame = int(extra["frame"])
         self.sim.frame = frame
         self.sim.time = float(extra["time"])
@@ -145,7 +146,7 @@ class Runner:
                     write_json(self.manifest_path, self.manifest)
                     raise RunError(f"interrupted after frame {self.sim.frame}; continue with --resume", 130)
                 record = self.sim.advance_frame()
-                bad = checkpoint.nonfinite(self.sim.checked_objects())
+                bad = checkpoint.nonfinite(self.sim.checked_arrays())
                 if bad is not None:
                     self.manifest["status"] = "failed"
                     self.manifest["error"] = f"NaN or Inf in {bad} at frame {record['index']}"
@@ -158,7 +159,7 @@ class Runner:
                 self.manifest["status"] = "running"
                 write_json(self.manifest_path, self.manifest)
                 if record["index"] % self.scene.output.checkpoint_every == 0 or record["index"] == self.frames:
-                    checkpoint.save(self.checkpoint_path, self.sim.checked_objects(),
+                    checkpoint.save(self.checkpoint_path, self.sim.states(),
                                     {"frame": self.sim.frame, "time": self.sim.time,
                                      "substeps_total": self.sim.substeps_total})
                 if self.sim.frame >= self.frames:  # complete only once its last checkpoint is written

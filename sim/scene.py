@@ -18,12 +18,13 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from coupling.ffd.params import FFDParams
-from fluid.params import FluidParams
+from fluid.grid import FACES
+from fluid.params import DEFAULT_AMBIENT_TEMPERATURE, DEFAULT_GRAVITY, FluidParams
 from solid.params import ShapeSpec, SolidMaterial
+from solid.pose import HELD_ENDS, POSE_KINDS
 
 from .schema import SceneError, build, locate
 
-FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 GRID_NAMES = ("density", "temperature", "flame", "fuel", "velocity", "levelset")
 
 
@@ -58,9 +59,9 @@ class DomainConfig:
     origin: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "m", "world position of the domain's lowest corner")
     resolution: int = _f(32, "cells", "cells along the longest edge; cells are cubes, so the other edges get "
                          "round(size / cell) cells", ge=8, le=1024)
-    gravity: tuple[float, float, float] = _f((0.0, -9.81, 0.0), "m/s^2",
+    gravity: tuple[float, float, float] = _f(DEFAULT_GRAVITY, "m/s^2",
                                              "gravity vector; 'up' is wherever it does not point")
-    ambient_temperature: float = _f(293.15, "K", "temperature of the still air and of inflow", gt=0.0)
+    ambient_temperature: float = _f(DEFAULT_AMBIENT_TEMPERATURE, "K", "temperature of the still air and of inflow", gt=0.0)
     boundary: BoundaryConfig = field(default_factory=BoundaryConfig, metadata={"unit": "", "doc": "face conditions"})
 
     def cell_size(self) -> float:
@@ -101,12 +102,12 @@ class PoseConfig:
     """Rigid placement of a solid's local frame in the world: x_world = R x_local + t."""
 
     kind: str = _f("fixed", "", "fixed, held (fixed, and the FFD lattice is anchored at held_end), or scripted",
-                   choices=["fixed", "held", "scripted"])
+                   choices=list(POSE_KINDS))
     position: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "m", "world position of the local origin")
     rotation: tuple[float, float, float, float] = _f((1.0, 0.0, 0.0, 0.0), "deg",
                                                      "rotation as axis x, y, z and angle in degrees")
     held_end: str = _f("tail", "", "for kind = held: the end that is held (tail is local x = 0)",
-                       choices=["tail", "head"])
+                       choices=list(HELD_ENDS))
     keyframes: list[Keyframe] = _f([], "", "for kind = scripted: keyframes, linear in position, slerp in rotation")
 
     def __post_init__(self):

@@ -86,7 +86,7 @@ class Simulation:
                     self.bodies[name] = self._body(SolidBody, cfg, d)
                 except ValueError as e:  # a shape the solid refuses (a mesh, a grid too large)
                     raise SceneError(str(e), path=("solids", name, "shape"), source=scene.source) from None
-            self.coupler = Coupler(self.fluid, self.bodies, scene.solids, device=self.device)
+            self.coupler = Coupler(self.fluid.port, self.bodies, scene.solids, device=self.device)
         self.time = 0.0
         self.frame = 0
         self.substeps_total = 0
@@ -107,15 +107,55 @@ class Simulation:
         n = math.ceil(self.scene.frame_dt * umax / (t.cfl * self.grid.dx)) if umax > 0 else 1
         return int(min(max(n, t.min_substeps), t.max_substeps))
 
-    def substep(self, dt: float, timer=None) -> None:
+    def substep(self, dt: float) -> None:
         """One substep: ignition, solid -> fluid, fluid step, fluid -> solid, solid step, FFD.
 
-        With ``capture`` on, replays the graph of this dt (capturing it on first use). ``timer``
-        (the benchmark's stage clock, see sim/bench.py) runs the substep directly instead, calling
-        ``timer(stage)`` as each stage begins; the caller ends the last stage."""
+        With ``capture`` on, replays the graph of this dt (capturing it on first use)."""
         t = self.time
-        if timer:
-            timer("combustion_forces")  # the igniter is a heat source
+        self._ignite(t)
+        if not self.capture:
+            self._launch_substep(dt, t, True)
+        else:
+            self._prepare_replay(dt, t)
+            graph = self._graphs.get(dt) or self._capture_substep(dt, t)
+            if graph is None:  # the capture failed (warned): direct substeps from now on
+                self._launch_substep(dt, t, True)
+            else:
+                wp.capture_launch(graph)
+                if self.coupler is not None:
+                    self.coupler.substeps += 1
+        self.time = t + dt
+
+    def iter_substep(self, dt: float):
+        """One substep launched directly (never from a graph), as a generator that yields the name
+        of each stage just before it runs it: "ignition", then ``substep_stages``' names. For
+        tools that time or profile stages (``firesim bench``); the fields it leaves are those of
+        ``substep``. Iterate it to the end."""
+        t = self.time
+        yield "ignition"
+        self._ignite(t)
+        if self.capture:
+            self._prepare_replay(dt, t)
+        for name, run in self.substep_stages(dt, t, upload_pose=not self.capture):
+            yield name
+            run()
+        self.time = t + dt
+
+    def substep_stages(self, dt: float, t: float, upload_pose: bool = True) -> list:
+        """The launches of one substep after ignition as named stages in order, [(name, run)]:
+        "geometry" (solid -> fluid), the fluid's stages (``FluidSolver.stages``), then the
+        coupler's (``Coupler.post_fluid_stages``). ``t`` reaches no kernel argument, so the
+        stages can be captured as they are."""
+        out = []
+        if self.coupler is not None:
+            out.append(("geometry", lambda: self.coupler.pre_fluid(dt, t, upload_pose=upload_pose)))
+        out += self.fluid.stages(dt)
+        if self.coupler is not None:
+            out += self.coupler.post_fluid_stages(dt, t)
+        return out
+
+    def _ignite(self, t: float) -> None:
+        """The ignition sources active at time t [s] (launches decided on the host clock)."""
         for ig in self.scene.ignition.values():
             if ig.start <= t <= ig.end:
                 lo = tuple(c - s / 2 for c, s in zip(ig.center, ig.size))
@@ -123,37 +163,19 @@ class Simulation:
                 self.fluid.apply_hot_region(lo, hi, ig.temperature)
                 if ig.solid_temperature is not None and self.coupler is not None:
                     self.coupler.apply_hot_region(lo, hi, ig.solid_temperature)
-        if not self.capture:
-            self._launch_substep(dt, t, True, timer)
-        else:
-            # host -> device only, outside the graph: scripted poses, reinitialisation flags
-            if self.coupler is not None:
-                self.coupler.upload_poses(t, scripted_only=True)
-            for body in self.bodies.values():
-                body.auto_reinitialize = False  # (again: a checkpoint may have restored it)
-                body.plan_reinitialize(dt)
-            if timer:
-                self._launch_substep(dt, t, False, timer)
-            else:
-                graph = self._graphs.get(dt) or self._capture_substep(dt, t)
-                if graph is None:  # the capture failed (warned): direct substeps from now on
-                    self._launch_substep(dt, t, True)
-                else:
-                    wp.capture_launch(graph)
-                    if self.coupler is not None:
-                        self.coupler.substeps += 1
-        self.time = t + dt
 
-    def _launch_substep(self, dt: float, t: float, upload_pose: bool, timer=None) -> None:
-        """The launches of one substep after ignition (captured as they are; ``t`` reaches no
-        kernel argument)."""
+    def _prepare_replay(self, dt: float, t: float) -> None:
+        """Host -> device only, outside the graph: scripted poses, reinitialisation flags."""
         if self.coupler is not None:
-            if timer:
-                timer("ffd_exchange")
-            self.coupler.pre_fluid(dt, t, upload_pose=upload_pose)
-        self.fluid.step(dt, timer=timer)
-        if self.coupler is not None:
-            self.coupler.post_fluid(dt, t, timer=timer)
+            self.coupler.upload_poses(t, scripted_only=True)
+        for body in self.bodies.values():
+            body.auto_reinitialize = False  # (again: a checkpoint may have restored it)
+            body.plan_reinitialize(dt)
+
+    def _launch_substep(self, dt: float, t: float, upload_pose: bool) -> None:
+        """The launches of one substep after ignition (captured as they are)."""
+        for _, run in self.substep_stages(dt, t, upload_pose):
+            run()
 
     def _capture_substep(self, dt: float, t: float):
         """Capture the substep of this dt (recording runs nothing; the caller replays it). If the
@@ -225,11 +247,24 @@ class Simulation:
                                     0.5 * (w[:, :, 1:] + w[:, :, :-1])], axis=-1)
         return out
 
-    def checked_objects(self) -> dict:
-        """The objects whose state a checkpoint saves and the NaN check inspects."""
-        objs = {"fluid": self.fluid}
+    def states(self) -> dict:
+        """name -> typed state of every part ("fluid", "solid:NAME", "coupling", "coupling:NAME"):
+        exactly what a checkpoint saves (``sim.checkpoint``)."""
+        out = {"fluid": self.fluid.state}
         for name, b in self.bodies.items():
-            objs[f"solid:{name}"] = b
+            out[f"solid:{name}"] = b.state
         if self.coupler is not None:
-            objs["coupling"] = self.coupler
-        return objs
+            out.update(self.coupler.states())
+        return out
+
+    def checked_arrays(self) -> dict:
+        """What the per-frame NaN/Inf test inspects: the states and the fluid's scratch (a blow-up
+        shows there first)."""
+        out = self.states()
+        out["fluid.scratch"] = self.fluid.scratch
+        return out
+
+    def restored(self) -> None:
+        """After a checkpoint restored ``states()``: refresh what is derived from them."""
+        if self.coupler is not None:
+            self.coupler.restored()

@@ -4,22 +4,24 @@ One ``step(dt)``, all on the device, no host reads (capturable as a CUDA graph),
 ``substeps(dt)`` substeps (the fastest possible regression moves the surface by at most a cell in
 each) of:
 
-1. surface geometry: exposed area of the surface cells from phi (``kernels.surface_geometry``);
-2. pyrolysis rate of the surface cells from their temperature (``SolidMaterial``'s law);
+1. surface geometry: exposed area of the surface cells from phi (``levelset.surface_geometry``);
+2. pyrolysis rate of the surface cells from their temperature (``SolidMaterial``'s law,
+   ``thermal.pyrolysis``);
 3. conduction with the boundary exchange ``h (T_gas - T) (+ eps sigma (T_gas^4 - T^4))`` from the
    coupling input ``gas_temperature`` and the heat of pyrolysis: ``conduction_substeps`` explicit
    substeps, a count that depends only on dt and the materials, so the scheme obeys the maximum
-   principle at any dt;
+   principle at any dt (``thermal.conduct``);
 4. regression: phi += rate / (density (1 - char)) dt, the surface speed extended along the normals to
-   the band |phi| < 6 dx;
-5. books: a cell loses the burnable mass of the volume fraction it gave up (``kernels.regress``);
+   the band |phi| < 6 dx (``regression.extend_speed``);
+5. books: a cell loses the burnable mass of the volume fraction it gave up (``regression.regress``);
    per-cell float64 accumulators keep ``mass + mass_lost_total == mass_initial`` and
    ``fuel_released_total == sum(yield * lost)`` to round-off.
 
 ``reinitialize()`` restores phi to a signed distance (narrow band, Jacobi eikonal iterations from
-the grid-line zero crossings, which it keeps in place). With ``auto_reinitialize`` (the default)
-``step`` calls it whenever the fastest possible regression (``max_pyrolysis_rate``, a host-side
-bound) may have moved the surface by one cell since the last call; a caller that captures ``step``
+the grid-line zero crossings, which it keeps in place; ``levelset.reinitialize``). With
+``auto_reinitialize`` (the default) ``step`` calls it whenever the fastest possible regression
+(``max_pyrolysis_rate``, a host-side bound, ``state.regressed_since_reinit``) may have moved the
+surface by one cell since the last call; a caller that captures ``step``
 in a graph should turn that off and either call ``reinitialize()`` itself every
 ``reinit_interval(dt)`` steps, or call ``plan_reinitialize(dt)`` before each capture and replay: the
 graph then reinitialises on the device exactly where ``step`` would have.
@@ -27,6 +29,13 @@ graph then reinitialises on the device exactly where ``step`` would have.
 Ignition: the solid has no flame of its own. A surface cell at or above its material's ignition
 temperature pyrolyses at least at ``ignition_rate_floor`` and makes ``stats()["burning"]`` true; the
 fluid burns the released fuel gas (``mass_lost * fuel_yield``, injected by coupling).
+
+What a body holds: its parameters (``spec``, ``material``, ``head_material``, grid ``origin``, ``dx``,
+``shape``), ``state`` (a ``SolidState``: every array and host number that defines the run, so a
+checkpoint of it restores the run), ``scratch`` (a ``SolidScratch``: work arrays), and what it
+derives from its parameters: ``_materials`` (``DERIVED_ARRAYS``), ``mass_initial_total`` and the
+time-step bounds. The arrays of the state are also its read-only attributes (``body.phi``, ...).
+Units SI.
 """
 from __future__ import annotations
 
@@ -35,34 +44,24 @@ import math
 import numpy as np
 import warp as wp
 
-from . import kernels as K
-from .params import PYROLYSIS_LAWS, ShapeSpec, SolidMaterial
+from . import levelset, regression, thermal
+from .mesh import surface_mesh as _surface_mesh
+from .params import ShapeSpec, SolidMaterial
 from .shapes import build_level_set, grid_layout, load_mesh, shape_bounds
+from .state import SolidScratch, SolidState
 
 _BAND_CELLS = 6.0  # the surface speed is extended to |phi| < _BAND_CELLS dx (reinit keeps ~10)
 _REINIT_ITERATIONS = 10  # Jacobi passes; phi is a distance to ~ that many cells, clamped beyond
 _SAFETY = 0.9
 
 
-def _material_struct(m: SolidMaterial) -> K.MaterialParams:
-    s = K.MaterialParams()
-    s.density = m.density
-    s.specific_heat = m.specific_heat
-    s.conductivity = m.conductivity
-    s.pyrolysis_temperature = m.pyrolysis_temperature
-    s.ignition_temperature = m.ignition_temperature
-    s.law = PYROLYSIS_LAWS.index(m.pyrolysis_law)
-    s.linear_coefficient = m.linear_coefficient
-    s.arrhenius_prefactor = m.arrhenius_prefactor
-    s.activation_temperature = m.activation_temperature
-    s.max_rate = m.max_pyrolysis_rate
-    s.ignition_rate_floor = m.ignition_rate_floor
-    s.fuel_yield = wp.float64(m.fuel_yield)
-    s.char_fraction = wp.float64(m.char_fraction)
-    s.h = m.heat_transfer_coefficient
-    s.emissivity = m.emissivity
-    s.heat_of_pyrolysis = m.heat_of_pyrolysis
-    return s
+def _state_array(name):
+    def get(self):
+        return getattr(self.state, name)
+
+    get.__name__ = name
+    get.__doc__ = f"``state.{name}`` (read-only; see ``SolidState.{name}``)."
+    return property(get)
 
 
 class SolidBody:
@@ -72,7 +71,7 @@ class SolidBody:
     (see ``ShapeSpec`` for the canonical frames). The solid is ``phi < 0``; a cell holds material
     where its volume fraction ``clamp(0.5 - phi/dx, 0, 1)`` is positive (above 1e-4); surface cells
     are the material cells that own a piece of the zero crossing of phi (``surface_area > 0``; see
-    ``solid/kernels.py``), a one-cell shell around the surface.
+    ``solid/levelset.py``), a one-cell shell around the surface.
 
     Args:
         shape: the geometry.
@@ -88,24 +87,34 @@ class SolidBody:
         origin: lower grid corner in local coordinates [m], float64 numpy (3,).
         dx: cell edge [m].
         shape: cell counts (nx, ny, nz).
-        phi: signed distance [m], negative inside, float32 (nx, ny, nz).
-        temperature: solid temperature [K], float32 (nx, ny, nz) (meaningful where material is).
-        mass: remaining mass per cell [kg], float64 (nx, ny, nz).
-        mass_initial: initial mass per cell [kg], float64 (nx, ny, nz).
-        pyrolysis_rate: mass flux leaving each surface cell in the last step [kg/(m^2 s)], float32
-            (nx, ny, nz), zero off the surface.
-        mass_lost: mass each cell lost in the last ``step`` [kg], float32 (nx, ny, nz); coupling injects
-            ``fuel_yield`` times it as fuel gas.
-        gas_temperature: coupling input, the gas temperature next to each surface cell [K], float32
-            (nx, ny, nz); read only at surface cells; ambient until coupling writes it.
-        exposure: coupling/scene input, the fraction of each surface cell's area exposed to the gas
-            [0..1], float32 (nx, ny, nz), 1 by default (0 insulates: a held end, a face on a wall).
-        surface_area: exposed surface area of each surface cell [m^2], float32 (nx, ny, nz) (from the
-            geometry at the start of the last step).
-        material_id: 0 body material, 1 head material, int32 (nx, ny, nz).
-        mass_lost_cell_total: mass lost by each cell since the start [kg], float64 (nx, ny, nz).
-        fuel_released_cell_total: fuel gas released by each cell since the start [kg], float64 (nx, ny, nz).
+        state: the ``SolidState`` (phi, temperature, masses, books, coupling inputs, material ids and
+            the host-side reinitialisation bound); each of its arrays is also a read-only attribute of
+            the body: ``phi`` [m], ``temperature`` [K], ``mass``, ``mass_initial``, ``mass_lost``,
+            ``mass_lost_cell_total``, ``fuel_released_cell_total`` [kg], ``pyrolysis_rate``
+            [kg/(m^2 s)], ``surface_area`` [m^2], ``gas_temperature`` [K] (coupling input, read only at
+            surface cells, ambient until coupling writes it), ``exposure`` [0..1] (coupling/scene
+            input, 1 by default; 0 insulates: a held end, a face on a wall), ``material_id`` (0 body,
+            1 head). Their shapes and dtypes are documented on ``SolidState``.
+        scratch: the ``SolidScratch`` work arrays, and the graph-mode ``reinit_gates``.
+        auto_reinitialize: ``step`` reinitialises by itself (see the module docstring).
     """
+
+    DERIVED_ARRAYS = ("_materials",)
+    """Attributes holding device arrays derived from the parameters alone (neither state nor scratch):
+    ``_materials``, the (2,) ``thermal.MaterialParams`` of the body and head materials."""
+
+    phi = _state_array("phi")
+    temperature = _state_array("temperature")
+    mass = _state_array("mass")
+    mass_initial = _state_array("mass_initial")
+    mass_lost = _state_array("mass_lost")
+    mass_lost_cell_total = _state_array("mass_lost_cell_total")
+    fuel_released_cell_total = _state_array("fuel_released_cell_total")
+    pyrolysis_rate = _state_array("pyrolysis_rate")
+    surface_area = _state_array("surface_area")
+    gas_temperature = _state_array("gas_temperature")
+    exposure = _state_array("exposure")
+    material_id = _state_array("material_id")
 
     def __init__(self, shape: ShapeSpec, material: SolidMaterial, cell_size: float,
                  ambient_temperature: float = 293.15, device="cpu", padding_cells: int = 3,
@@ -141,53 +150,42 @@ class SolidBody:
         self.origin = np.asarray(layout.origin, dtype=np.float64)
         self.shape = layout.shape
         self.auto_reinitialize = True
-        self._regressed_since_reinit = 0.0  # host-side bound of the surface motion [m]
-        self.reinit_gates = []
-        """Graph mode (``auto_reinitialize`` off, gates made by ``plan_reinitialize``): one (1,) int32
-        device flag per regression substep of ``step``; a non-zero flag k makes the step reinitialise
-        after its regression substep k, decided on the device (``wp.capture_if``). Empty: a step with
-        ``auto_reinitialize`` off never reinitialises (the caller does)."""
 
         dev = self.device
-        f32 = dict(dtype=float, device=dev)
-        f64 = dict(dtype=wp.float64, device=dev)
-        shp = self.shape
-        self.phi = wp.zeros(shp, **f32)
-        self.material_id = wp.zeros(shp, dtype=wp.int32, device=dev)
-        build_level_set(shape, layout, self.phi, self.material_id, mesh_data=mesh_data, device=dev)
-        self.temperature = wp.full(shp, self.ambient_temperature, **f32)
-        self.gas_temperature = wp.full(shp, self.ambient_temperature, **f32)
-        self.exposure = wp.ones(shp, **f32)
-        self.mass = wp.zeros(shp, **f64)
-        self.mass_initial = wp.zeros(shp, **f64)
-        self.mass_lost = wp.zeros(shp, **f32)
-        self.mass_lost_cell_total = wp.zeros(shp, **f64)
-        self.fuel_released_cell_total = wp.zeros(shp, **f64)
-        self.pyrolysis_rate = wp.zeros(shp, **f32)
-        self.surface_area = wp.zeros(shp, **f32)
-        self._speed = wp.zeros(shp, **f32)
-        self._speed_ext = wp.zeros(shp, **f32)
-        self._t_tmp = wp.zeros(shp, **f32)
-        self._phi_a = wp.zeros(shp, **f32)
-        self._phi_b = wp.zeros(shp, **f32)
-        self._fixed = wp.zeros(shp, dtype=wp.int32, device=dev)
-        self._any_burning = wp.zeros(1, dtype=wp.int32, device=dev)
-        self._materials = wp.array([_material_struct(self.material), _material_struct(self.head_material)],
-                                   dtype=K.MaterialParams, device=dev)
-        wp.launch(K.initial_mass, shp, [self.phi, self.material_id, self._materials, self.dx, self.mass,
-                                        self.mass_initial], device=dev)
-        self._launch_geometry()
-        self.mass_initial_total = float(np.sum(self.mass_initial.numpy(), dtype=np.float64))
+        self.state = SolidState.allocate(self.shape, self.ambient_temperature, dev)
+        self.scratch = SolidScratch.allocate(self.shape, dev)
+        st = self.state
+        build_level_set(shape, layout, st.phi, st.material_id, mesh_data=mesh_data, device=dev)
         mats = (self.material, self.head_material)
-        # explicit conduction limit (see kernels.conduct): F_FLOOR rho c dx^2 / (6 k)
-        self._dt_conduction = _SAFETY * 0.25 * min(m.density * m.specific_heat for m in mats) * self.dx ** 2 / (
-            6.0 * max(m.conductivity for m in mats))
+        self._materials = thermal.material_array(mats, dev)
+        regression.fill_initial_mass(st.phi, st.material_id, self._materials, self.dx, st.mass, st.mass_initial,
+                                     dev)
+        levelset.compute_surface_area(st.phi, self.dx, st.surface_area, dev)
+        self.mass_initial_total = float(np.sum(st.mass_initial.numpy(), dtype=np.float64))
+        # explicit conduction limit (see thermal.conduct): F_FLOOR rho c dx^2 / (6 k)
+        self._dt_conduction = thermal.stable_conduction_step(mats, self.dx, _SAFETY)
         self._max_speed = max(m.max_regression_speed for m in mats)
+
+    @property
+    def reinit_gates(self) -> list:
+        """``scratch.reinit_gates``: the graph-mode reinitialisation flags (see ``SolidScratch``)."""
+        return self.scratch.reinit_gates
 
     # -- host-side schedules (depend on dt and parameters only) -------------------------------------
     def conduction_substeps(self, dt: float) -> int:
         """Explicit conduction substeps that ``step(dt)`` takes (stable, maximum principle)."""
         return max(1, int(math.ceil(dt / self._dt_conduction - 1e-9)))
+
+    def substeps(self, dt: float) -> int:
+        """Pyrolysis/regression substeps that ``step(dt)`` takes: the fastest possible regression
+        (``max_pyrolysis_rate``) moves the surface by at most one cell in each."""
+        return max(1, int(math.ceil(self._max_speed * dt / self.dx - 1e-9)))
+
+    def _advance_reinit_bound(self, dto: float) -> bool:
+        """Adds the fastest possible regression over ``dto`` [s] to ``state.regressed_since_reinit``;
+        True when that reaches a cell (a reinitialisation is due)."""
+        self.state.regressed_since_reinit += self._max_speed * dto
+        return self.state.regressed_since_reinit >= self.dx
 
     def plan_reinitialize(self, dt: float) -> list[int]:
         """Host-side schedule of the next ``step(dt)`` under the ``auto_reinitialize`` rule, for a
@@ -198,14 +196,14 @@ class SolidBody:
         dto = dt / n_outer
         flags = []
         for _ in range(n_outer):
-            self._regressed_since_reinit += self._max_speed * dto
-            due = self._regressed_since_reinit >= self.dx
+            due = self._advance_reinit_bound(dto)
             if due:
-                self._regressed_since_reinit = 0.0
+                self.state.regressed_since_reinit = 0.0
             flags.append(int(due))
-        while len(self.reinit_gates) < n_outer:  # only ever grows: captured graphs hold these arrays
-            self.reinit_gates.append(wp.zeros(1, dtype=wp.int32, device=self.device))
-        for gate, flag in zip(self.reinit_gates, flags):
+        gates = self.scratch.reinit_gates
+        while len(gates) < n_outer:  # only ever grows: captured graphs hold these arrays
+            gates.append(wp.zeros(1, dtype=wp.int32, device=self.device))
+        for gate, flag in zip(gates, flags):
             gate.fill_(flag)
         return flags
 
@@ -215,16 +213,6 @@ class SolidBody:
         return max(1, int(math.floor(self.dx / (self._max_speed * dt)))) if dt > 0 else 1 << 30
 
     # -- stepping -------------------------------------------------------------------------------------
-    def _launch_geometry(self):
-        nx, ny, nz = self.shape
-        wp.launch(K.surface_geometry, self.shape, [self.phi, self.dx, nx, ny, nz, self.surface_area],
-                  device=self.device)
-
-    def substeps(self, dt: float) -> int:
-        """Pyrolysis/regression substeps that ``step(dt)`` takes: the fastest possible regression
-        (``max_pyrolysis_rate``) moves the surface by at most one cell in each."""
-        return max(1, int(math.ceil(self._max_speed * dt / self.dx - 1e-9)))
-
     def step(self, dt: float) -> None:
         """Advances the solid by ``dt`` [s]: conduction, boundary flux, pyrolysis, regression, books.
 
@@ -235,41 +223,31 @@ class SolidBody:
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt = {dt} s must be > 0")
         dev = self.device
-        nx, ny, nz = self.shape
-        shp = self.shape
+        st, sc = self.state, self.scratch
         o = wp.vec3(*[float(v) for v in self.origin])
         n_outer = self.substeps(dt)
         dto = dt / n_outer
         n = self.conduction_substeps(dto)
         dts = dto / n
-        self.mass_lost.zero_()
-        gated = not self.auto_reinitialize and len(self.reinit_gates) > 0
-        if gated and len(self.reinit_gates) < n_outer:
+        st.mass_lost.zero_()
+        gated = not self.auto_reinitialize and len(sc.reinit_gates) > 0
+        if gated and len(sc.reinit_gates) < n_outer:
             raise ValueError(f"SolidBody.step: dt = {dt} s needs plan_reinitialize(dt) before the step")
         for outer in range(n_outer):
-            self._launch_geometry()
-            self._any_burning.zero_()
-            wp.launch(K.pyrolysis, shp, [self.temperature, self.surface_area, self.material_id, self._materials,
-                                         self.pyrolysis_rate, self._speed, self._any_burning], device=dev)
-            src, dst = self.temperature, self._t_tmp
-            for _ in range(n):
-                wp.launch(K.conduct, shp, [src, dst, self.phi, self.surface_area, self.exposure,
-                                           self.gas_temperature, self.pyrolysis_rate, self.material_id,
-                                           self._materials, self.dx, dts, nx, ny, nz], device=dev)
-                src, dst = dst, src
-            if src is not self.temperature:
-                wp.copy(self.temperature, src)
-            wp.launch(K.extend_speed, shp, [self.phi, self.surface_area, self._speed, o, self.dx, nx, ny, nz,
-                                            _BAND_CELLS * self.dx, self._any_burning, self._speed_ext], device=dev)
-            wp.launch(K.regress, shp, [self.phi, self._speed_ext, self.temperature, self.mass, self.mass_initial, self.material_id,
-                                       self._materials, self.dx, dto, self.mass_lost, self.mass_lost_cell_total,
-                                       self.fuel_released_cell_total], device=dev)
+            levelset.compute_surface_area(st.phi, self.dx, st.surface_area, dev)
+            thermal.pyrolysis_rates(st.temperature, st.surface_area, st.material_id, self._materials,
+                                    st.pyrolysis_rate, sc.speed, sc.any_burning, dev)
+            thermal.conduct_heat(st.temperature, sc.t_tmp, st.phi, st.surface_area, st.exposure, st.gas_temperature,
+                                 st.pyrolysis_rate, st.material_id, self._materials, self.dx, dts, n, dev)
+            regression.regress_surface(st.phi, st.surface_area, sc.speed, sc.speed_ext, st.temperature, st.mass,
+                                       st.mass_initial, st.material_id, self._materials, o, self.dx, dto,
+                                       _BAND_CELLS * self.dx, sc.any_burning, st.mass_lost,
+                                       st.mass_lost_cell_total, st.fuel_released_cell_total, dev)
             if self.auto_reinitialize:
-                self._regressed_since_reinit += self._max_speed * dto
-                if self._regressed_since_reinit >= self.dx:
+                if self._advance_reinit_bound(dto):
                     self.reinitialize()
             elif gated:  # the same schedule, planned on the host, decided on the device
-                wp.capture_if(self.reinit_gates[outer], on_true=self._reinit_launches)
+                wp.capture_if(sc.reinit_gates[outer], on_true=self._reinit_launches)
 
     def reinitialize(self, iterations: int = _REINIT_ITERATIONS) -> None:
         """Makes phi a signed distance again without moving its zero level set (narrow band).
@@ -278,25 +256,17 @@ class SolidBody:
         rest ``iterations`` Jacobi passes of the Godunov eikonal update; beyond ``iterations * dx``
         the distance is clamped to that value (sign kept). No host reads."""
         self._reinit_launches(iterations)
-        self._regressed_since_reinit = 0.0
+        self.state.regressed_since_reinit = 0.0
 
     def _reinit_launches(self, iterations: int = _REINIT_ITERATIONS) -> None:
-        dev = self.device
-        nx, ny, nz = self.shape
-        wp.launch(K.reinit_seed, self.shape, [self.phi, self._phi_a, self._fixed, self.dx, nx, ny, nz], device=dev)
-        src, dst = self._phi_a, self._phi_b
-        for _ in range(int(iterations)):
-            wp.launch(K.reinit_iterate, self.shape, [src, dst, self._fixed, self.dx, nx, ny, nz], device=dev)
-            src, dst = dst, src
-        wp.launch(K.reinit_clamp, self.shape, [src, self.phi, float(iterations) * self.dx], device=dev)
+        sc = self.scratch
+        levelset.reinitialize(self.state.phi, self.dx, iterations, sc.phi_a, sc.phi_b, sc.fixed, self.device)
 
     def apply_hot_region(self, lo, hi, temperature: float) -> None:
         """Raises the solid temperature inside the local box [lo, hi] [m] to at least ``temperature`` [K]
         (an igniter touching the solid)."""
-        wp.launch(K.hot_region, self.shape, [self.temperature, self.phi, wp.vec3(*[float(v) for v in self.origin]),
-                                             self.dx, wp.vec3(*[float(v) for v in lo]),
-                                             wp.vec3(*[float(v) for v in hi]), float(temperature)],
-                  device=self.device)
+        thermal.apply_hot_region(self.state.temperature, self.state.phi, self.origin, self.dx, lo, hi,
+                                 temperature, self.device)
 
     # -- reading (host, once per frame) --------------------------------------------------------------
     def local_bounds(self):
@@ -310,45 +280,15 @@ class SolidBody:
         g = np.stack(np.meshgrid(*idx, indexing="ij"), axis=-1)
         return self.origin + g * self.dx
 
-    def _material_mask(self, phi):
-        return phi < 0.4999 * self.dx  # kernels.EMPTY
-
     def surface_mesh(self):
-        """Marching cubes of phi = 0 in local space.
+        """Marching cubes of phi = 0 in local space (``solid/mesh.py``).
 
         Returns:
             vertices (V, 3) float64 local [m], faces (F, 3) int64, vertex temperature (V,) float64 [K]
             (interpolated from the material cells; empty arrays once the solid has burnt away).
         """
-        import pyvista as pv
-
-        phi = self.phi.numpy()
-        T = self.temperature.numpy().astype(np.float64)
-        solid = self._material_mask(phi)
-        if not np.any(phi < 0):
-            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0)
-        # outside cells take the mean of their material neighbours so vertex values come from the solid
-        te = np.where(solid, T, 0.0)
-        w = solid.astype(np.float64)
-        acc = np.zeros_like(te)
-        cnt = np.zeros_like(te)
-        for ax in range(3):
-            for sh in (-1, 1):
-                acc += _shifted(te, sh, ax)
-                cnt += _shifted(w, sh, ax)
-        fill = np.where(cnt > 0, acc / np.maximum(cnt, 1.0), self.ambient_temperature)
-        te = np.where(solid, T, fill)
-        grid = pv.ImageData(dimensions=self.shape, spacing=(self.dx,) * 3,
-                            origin=tuple(self.origin + 0.5 * self.dx))
-        grid.point_data["phi"] = phi.ravel(order="F").astype(np.float64)
-        grid.point_data["temperature"] = te.ravel(order="F")
-        surf = grid.contour([0.0], scalars="phi")
-        if surf.n_points == 0:
-            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0)
-        surf = surf.triangulate()
-        faces = np.asarray(surf.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
-        return (np.asarray(surf.points, dtype=np.float64), faces,
-                np.asarray(surf.point_data["temperature"], dtype=np.float64))
+        return _surface_mesh(self.state.phi.numpy(), self.state.temperature.numpy(), self.origin, self.dx,
+                             self.ambient_temperature)
 
     def stats(self) -> dict:
         """Frame statistics (host reads).
@@ -358,34 +298,23 @@ class SolidBody:
             material cells; burning (some surface cell at or above its ignition temperature);
             surface_area [m^2]; volume [m^3] (sum of volume fractions); max_pyrolysis_rate [kg/(m^2 s)].
         """
-        phi = self.phi.numpy()
-        T = self.temperature.numpy()
-        area = self.surface_area.numpy()
-        mid = self.material_id.numpy()
-        solid = self._material_mask(phi)
+        st = self.state
+        phi = st.phi.numpy()
+        T = st.temperature.numpy()
+        area = st.surface_area.numpy()
+        mid = st.material_id.numpy()
+        solid = levelset.material_mask(phi, self.dx)
         ign = np.where(mid == 1, self.head_material.ignition_temperature, self.material.ignition_temperature)
         surf = area > 0
         return {
-            "mass": float(np.sum(self.mass.numpy(), dtype=np.float64)),
+            "mass": float(np.sum(st.mass.numpy(), dtype=np.float64)),
             "mass_initial": self.mass_initial_total,
-            "mass_lost_total": float(np.sum(self.mass_lost_cell_total.numpy(), dtype=np.float64)),
-            "fuel_released_total": float(np.sum(self.fuel_released_cell_total.numpy(), dtype=np.float64)),
+            "mass_lost_total": float(np.sum(st.mass_lost_cell_total.numpy(), dtype=np.float64)),
+            "fuel_released_total": float(np.sum(st.fuel_released_cell_total.numpy(), dtype=np.float64)),
             "max_temperature": float(T[solid].max()) if np.any(solid) else self.ambient_temperature,
             "burning": bool(np.any(surf & (T >= ign))),
             "surface_area": float(np.sum(area, dtype=np.float64)),
             "volume": float(np.sum(np.where(solid, np.clip(0.5 - phi / self.dx, 0.0, 1.0), 0.0),
                                    dtype=np.float64) * self.dx ** 3),
-            "max_pyrolysis_rate": float(self.pyrolysis_rate.numpy().max()),
+            "max_pyrolysis_rate": float(st.pyrolysis_rate.numpy().max()),
         }
-
-
-def _shifted(a, sh, ax):
-    out = np.zeros_like(a)
-    src = [slice(None)] * 3
-    dst = [slice(None)] * 3
-    if sh > 0:
-        src[ax], dst[ax] = slice(None, -1), slice(1, None)
-    else:
-        src[ax], dst[ax] = slice(1, None), slice(None, -1)
-    out[tuple(dst)] = a[tuple(src)]
-    return out

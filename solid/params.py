@@ -5,7 +5,7 @@ Every field carries ``metadata`` with ``unit``, ``doc`` and bounds (``gt``, ``ge
 ``le``) or ``choices``; sim's scene schema reads them, and ``__post_init__`` checks the same bounds
 so that an object built from Python code is refused the same way (``ValueError`` naming the field).
 
-Material model (the kernels in ``solid/kernels.py`` implement it):
+Material model (the kernels in ``solid/thermal.py`` and ``solid/regression.py`` implement it):
 
 * Conduction: ``rho c dT/dt = div(k grad T)`` inside the solid.
 * Boundary heat flux into a surface cell, per area [W/m^2]:

@@ -221,3 +221,32 @@ class Pose:
         """World positions of local points (..., 3) [m] at time ``t``."""
         R, p = self.at(t)
         return np.asarray(x_local, dtype=np.float64) @ R.T + p
+
+
+class DevicePose:
+    """A ``Pose`` on the device: the copies that kernels read, so a kernel never needs a host
+    value that changes in time. ``R`` is a (1,) mat33 array (rotation, local -> world); ``v`` a
+    (3,) vec3 array: translation [m], linear velocity [m/s], angular velocity [rad/s].
+    ``upload(t)`` copies the pose at time t [s] (host -> device only, no host read). This is
+    where the rigid state of a solid lives on the device, for every pose kind."""
+
+    def __init__(self, pose: Pose, device):
+        import warp as wp
+
+        self.pose = pose
+        self.R = wp.zeros(1, dtype=wp.mat33, device=device)
+        self.v = wp.zeros(3, dtype=wp.vec3, device=device)
+
+    def upload(self, t: float) -> None:
+        import warp as wp
+
+        R, x = self.pose.at(t)
+        v, w = self.pose.velocity(t)
+        self.R.assign(wp.array([wp.mat33(*R.reshape(-1).tolist())], dtype=wp.mat33, device="cpu"))
+        self.v.assign(wp.array(np.stack([x, v, w]).astype(np.float32), dtype=wp.vec3, device="cpu"))
+
+    def world(self, points_local: np.ndarray) -> np.ndarray:
+        """(N, 3) deformed-local points [m] -> world [m] with the uploaded pose (host read)."""
+        R = self.R.numpy()[0]
+        t = self.v.numpy()[0]
+        return np.asarray(points_local) @ R.T + t

@@ -1,21 +1,21 @@
-"""Level-set construction: the local bounding box of a ``ShapeSpec``, the grid laid around it, and the
-signed distance phi [m] (negative inside) on that grid.
+"""Solid geometry in its local frame: the bounding box of a ``ShapeSpec``, the grid laid around it,
+mesh files, and the signed distance phi [m] (negative inside) of the initial shape on that grid.
 
-Primitives get their exact signed distance in a kernel (``kernels.sdf_primitive``); a mesh file is
-loaded with pyvista, checked for being closed, and turned into a signed distance with ``wp.Mesh``
-(closest point, sign from the generalised winding number, ``kernels.sdf_mesh``).
+Primitives get their exact signed distance in a kernel (``sdf_primitive``: box, stick, sphere, and
+a match's capsule head, whose cells get material 1); a mesh file is loaded with pyvista, checked for
+being closed, and turned into a signed distance with ``wp.Mesh`` (closest point, sign from the
+generalised winding number, ``sdf_mesh``). Lengths in metres.
 """
-from __future__ import annotations
-
-import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from . import kernels as K
-from .params import ShapeSpec
+wp.set_module_options({"enable_backward": False})
+
+from .levelset import cell_center  # noqa: E402
+from .params import ShapeSpec  # noqa: E402
 
 
 class MeshError(ValueError):
@@ -117,6 +117,76 @@ def grid_layout(lo, hi, dx: float, padding_cells: int) -> GridLayout:
     return GridLayout(origin=lo - padding_cells * dx, dx=float(dx), shape=tuple(int(v) for v in n))
 
 
+# ------------------------------------------------------------------------------------------------
+# signed distances of the primitives and meshes
+# ------------------------------------------------------------------------------------------------
+@wp.func
+def sdf_box(p: wp.vec3, c: wp.vec3, half: wp.vec3):
+    q = wp.vec3(wp.abs(p[0] - c[0]) - half[0], wp.abs(p[1] - c[1]) - half[1], wp.abs(p[2] - c[2]) - half[2])
+    outside = wp.length(wp.vec3(wp.max(q[0], 0.0), wp.max(q[1], 0.0), wp.max(q[2], 0.0)))
+    inside = wp.min(wp.max(q[0], wp.max(q[1], q[2])), 0.0)
+    return outside + inside
+
+
+@wp.func
+def sdf_stick(p: wp.vec3, length: float, r: float):
+    # capped cylinder along +x from x = 0 to x = length, radius r
+    a = wp.abs(p[0] - 0.5 * length) - 0.5 * length
+    b = wp.sqrt(p[1] * p[1] + p[2] * p[2]) - r
+    return wp.min(wp.max(a, b), 0.0) + wp.length(wp.vec2(wp.max(a, 0.0), wp.max(b, 0.0)))
+
+
+@wp.func
+def sdf_capsule(p: wp.vec3, a: wp.vec3, b: wp.vec3, r: float):
+    ab = b - a
+    t = float(0.0)
+    L2 = wp.dot(ab, ab)
+    if L2 > 0.0:
+        t = wp.clamp(wp.dot(p - a, ab) / L2, 0.0, 1.0)
+    return wp.length(p - (a + t * ab)) - r
+
+
+@wp.kernel
+def sdf_primitive(phi: wp.array3d[float], material_id: wp.array3d[wp.int32], origin: wp.vec3, dx: float,
+                  kind: int, centre: wp.vec3, half: wp.vec3, radius: float, length: float,
+                  head_a: wp.vec3, head_b: wp.vec3, head_radius: float):
+    """Exact signed distance of a primitive (kind 0: box, 1: stick along x, 2: sphere), united with a
+    capsule head when head_radius > 0; cells inside the head get material 1."""
+    i, j, k = wp.tid()
+    p = cell_center(origin, dx, i, j, k)
+    d = float(0.0)
+    if kind == 0:
+        d = sdf_box(p, centre, half)
+    elif kind == 1:
+        d = sdf_stick(p, length, radius)
+    else:
+        d = wp.length(p - centre) - radius
+    mid = wp.int32(0)
+    if head_radius > 0.0:
+        dh = sdf_capsule(p, head_a, head_b, head_radius)
+        if dh <= 0.0:
+            mid = wp.int32(1)
+        d = wp.min(d, dh)
+    phi[i, j, k] = d
+    material_id[i, j, k] = mid
+
+
+@wp.kernel
+def sdf_mesh(phi: wp.array3d[float], material_id: wp.array3d[wp.int32], mesh: wp.uint64, origin: wp.vec3,
+             dx: float, max_dist: float):
+    """Signed distance to a closed triangle mesh: the distance to the closest point, signed by the
+    generalised winding number (inside where it exceeds 1/2)."""
+    i, j, k = wp.tid()
+    p = cell_center(origin, dx, i, j, k)
+    q = wp.mesh_query_point_sign_winding_number(mesh, p, max_dist, 2.0, 0.5)
+    d = max_dist
+    if q.result:
+        cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        d = q.sign * wp.length(p - cp)
+    phi[i, j, k] = d
+    material_id[i, j, k] = wp.int32(0)
+
+
 def build_level_set(shape: ShapeSpec, layout: GridLayout, phi: wp.array, material_id: wp.array,
                     mesh_data=None, device="cpu") -> None:
     """Fills ``phi`` [m] (negative inside) and ``material_id`` (0 body, 1 match head) on the grid."""
@@ -130,7 +200,7 @@ def build_level_set(shape: ShapeSpec, layout: GridLayout, phi: wp.array, materia
                        indices=wp.array(tris.reshape(-1), dtype=wp.int32, device=device),
                        support_winding_number=True)
         diag = float(np.linalg.norm(np.asarray(layout.shape) * dx)) + float(np.ptp(pts, axis=0).max())
-        wp.launch(K.sdf_mesh, layout.shape, [phi, material_id, mesh.id, o, dx, 2.0 * diag], device=device)
+        wp.launch(sdf_mesh, layout.shape, [phi, material_id, mesh.id, o, dx, 2.0 * diag], device=device)
         wp.synchronize_device(device)
         return
     kind, centre, half, radius, length = 0, zero, zero, 0.0, 0.0
@@ -155,13 +225,7 @@ def build_level_set(shape: ShapeSpec, layout: GridLayout, phi: wp.array, materia
         kind = 0
         centre = wp.vec3(*[float(v) for v in 0.5 * (lo + hi)])
         half = wp.vec3(*[float(v) for v in 0.5 * (hi - lo)])
-    wp.launch(K.sdf_primitive, layout.shape,
+    wp.launch(sdf_primitive, layout.shape,
               [phi, material_id, o, dx, kind, centre, half, float(radius), float(length), head_a, head_b,
                float(head_r)], device=device)
 
-
-def regression_steps_per_cell(speed: float, dt: float, dx: float) -> int:
-    """Steps of ``dt`` in which a surface moving at ``speed`` [m/s] crosses one cell ``dx`` (>= 1)."""
-    if speed <= 0 or dt <= 0:
-        return 1 << 30
-    return max(1, int(math.floor(dx / (speed * dt))))

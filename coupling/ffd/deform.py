@@ -77,6 +77,11 @@ class StickDeformer:
         self.station_rot = wp.zeros(self.seg_count + 1, dtype=wp.mat33, device=self.device)
         self.station_pos = wp.zeros(self.seg_count + 1, dtype=wp.vec3, device=self.device)
 
+    def state_arrays(self) -> dict:
+        """The arrays that carry this deformer from one update to the next (checkpointed): the
+        accumulated segment angles [rad] and the chain of stations built from them."""
+        return {"theta": self.theta, "station_rot": self.station_rot, "station_pos": self.station_pos}
+
     def reset(self):
         """Straight stick, no accumulated bend."""
         self.theta.zero_()
@@ -172,6 +177,11 @@ class SheetDeformer:
         self.amount = wp.zeros(lattice.cell_count, dtype=float, device=self.device)
         self.springs = _Springs(lattice)
 
+    def state_arrays(self) -> dict:
+        """The arrays that carry this deformer from one update to the next (checkpointed): the
+        accumulated fold amount of each cell [rad]."""
+        return {"amount": self.amount}
+
     def reset(self):
         """Flat sheet, no accumulated fold."""
         self.amount.zero_()
@@ -237,6 +247,12 @@ class SpringDeformer:
         self.strain = wp.zeros(lattice.cell_count * 6, dtype=float, device=self.device)
         self.vertex_strain = wp.zeros(lattice.vertex_count, dtype=float, device=self.device)
         self.springs = _Springs(lattice)
+
+    def state_arrays(self) -> dict:
+        """The arrays that carry this deformer from one update to the next (checkpointed): the
+        accumulated contraction of each cell face [1], its vertex average and the springs' rest
+        lengths [m] derived from it."""
+        return {"strain": self.strain, "vertex_strain": self.vertex_strain, "rest_len": self.springs.rest_len}
 
     def reset(self):
         """Undeformed lattice, no accumulated contraction."""

@@ -6,6 +6,8 @@ spring projection (sheet relaxation, box lattice). Sizes are kernel arguments. F
 """
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})
+
 MODE_STICK = 0
 MODE_SHEET = 1
 MODE_BOX = 2

@@ -5,6 +5,8 @@ map single points inside their own kernels; TetMap (tetmap.py) wraps them in bat
 """
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def tet_bary(x: wp.vec3, x0: wp.vec3, minv: wp.mat33):

@@ -4,7 +4,7 @@ import pytest
 import warp as wp
 
 from fluid import FluidGrid
-from fluid import kernels as K
+from fluid import sampling as K
 from fluid.solver import advect_scalar, advect_velocity, project
 
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")

@@ -364,7 +364,7 @@ def test_pre_smoothing_leaves_residual_on_red_cells_only(device, shape, sweeps):
                                                ((5, 6, 4), MIXED, 1.0 / 63.0)],
                          ids=["cube-mixed", "odd-closed", "coarsest-only"])
 def test_small_levels_in_one_launch_equal_per_level_launches(device, shape, boundary, dx):
-    """The V-cycle's small levels run as one block (kernels_pressure.vcycle_small) give exactly
+    """The V-cycle's small levels run as one block (multigrid.vcycle_small) give exactly
     the z of the per-level launches, and a solve the same iterations and pressure (cell sizes
     whose 1/h^2 rounds differently in float32 and float64 included)."""
     solid = obstacle(shape)
@@ -476,7 +476,7 @@ def test_invalid_parameters():
 
 
 def _taichi_problem(n):
-    """The Poisson problem of sim/bench.py (Taichi's MGPCG example): unit spacing, all faces open,
+    """The Poisson problem of the benchmark (sim/bench/poisson.py) (Taichi's MGPCG example): unit spacing, all faces open,
     rhs 5 prod_k cos(5 pi i_k / n), and its exact discrete solution in float64 (the 3-D sine
     transform diagonalises A)."""
     c = np.cos(5.0 * np.pi * np.arange(n) / n)

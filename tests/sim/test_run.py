@@ -129,17 +129,21 @@ def test_nonfinite_is_found_on_the_device_in_vector_and_float64_arrays():
     from sim.simulation import Simulation
 
     sim = Simulation(load_scene(PLUME, TINY))
-    objs = sim.checked_objects()
+    objs = sim.checked_arrays()
     assert checkpoint.nonfinite(objs) is None
     f = sim.fluid
     sv = f.solid_velocity.numpy().copy()
     sv[1, 2, 3] = (0.0, np.inf, 0.0)
     f.solid_velocity.assign(sv)
-    assert checkpoint.nonfinite(objs) == "fluid.solid_velocity"
-    acc = f._fuel_acc.numpy().copy()
+    assert checkpoint.nonfinite(objs) == "fluid.scratch.solid_velocity"
+    acc = f.scratch.fuel_acc.numpy().copy()
     acc[0] = np.nan
-    f._fuel_acc.assign(acc)  # float64, and before solid_velocity in walk order
-    assert checkpoint.nonfinite(objs) == "fluid._fuel_acc"
+    f.scratch.fuel_acc.assign(acc)  # float64, and before solid_velocity in walk order
+    assert checkpoint.nonfinite(objs) == "fluid.scratch.fuel_acc"
+    t = f.temperature.numpy().copy()
+    t[0, 0, 0] = np.nan
+    f.temperature.assign(t)  # a state array, and states come first
+    assert checkpoint.nonfinite(objs) == "fluid.temperature"
 
 
 def test_nan_stops_the_run_naming_field_and_frame_keeping_earlier_frames(tmp_path):

@@ -1,0 +1,247 @@
+"""The material model of a burning solid on its local grid, SI units: the device copy of a
+``SolidMaterial`` (``MaterialParams``), the pyrolysis rate law, heat conduction with the boundary
+exchange, and the hot region of an igniter, each kernel beside the host function that launches it.
+
+* Pyrolysis: the rate of a surface cell [kg/(m^2 s)] from its temperature [K] by its material's law
+  (``solid/params.py`` states it), and the regression speed ``rate / (density (1 - char))`` [m/s].
+* Conduction: finite volumes; the face between two material cells has the aperture
+  ``clamp(0.5 - (phi_i + phi_j) / (2 dx), 0, 1)`` and the harmonic mean conductivity [W/(m K)]; the
+  heat capacity of a cell is ``rho c dx^3 max(f, F_FLOOR)`` [J/K] (the floor keeps thin partial
+  cells from setting the time step). Surface cells exchange ``(h + h_rad)(T_gas - T)`` per exposed
+  area with the gas, point-implicitly, where ``h_rad = eps sigma (T_gas^2 + T^2)(T_gas + T)`` and
+  sigma is the Stefan-Boltzmann constant [W/(m^2 K^4)]; the heat of pyrolysis [J/kg] is a sink.
+
+Cells, volume fractions and surface cells are those of ``solid/levelset.py``.
+"""
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+from scipy.constants import sigma as STEFAN_BOLTZMANN  # noqa: E402  [W/(m^2 K^4)]
+
+from .levelset import cell_center, is_material, volume_fraction  # noqa: E402
+from .params import PYROLYSIS_LAWS, SolidMaterial  # noqa: E402
+
+SIGMA = wp.constant(STEFAN_BOLTZMANN)  # Stefan-Boltzmann [W/(m^2 K^4)], float32 on the device
+F_FLOOR = wp.constant(0.25)  # least volume fraction counted in a cell's heat capacity
+
+
+@wp.struct
+class MaterialParams:
+    """Device copy of a ``SolidMaterial``, SI units: density [kg/m^3], specific_heat [J/(kg K)],
+    conductivity [W/(m K)], temperatures [K], law (index in ``PYROLYSIS_LAWS``: 0 linear,
+    1 arrhenius), linear_coefficient [kg/(m^2 s K)], arrhenius_prefactor, max_rate and
+    ignition_rate_floor [kg/(m^2 s)], fuel_yield and char_fraction [kg/kg], h (the heat transfer
+    coefficient) [W/(m^2 K)], emissivity [-], heat_of_pyrolysis [J/kg]."""
+
+    density: float
+    specific_heat: float
+    conductivity: float
+    pyrolysis_temperature: float
+    ignition_temperature: float
+    law: int
+    linear_coefficient: float
+    arrhenius_prefactor: float
+    activation_temperature: float
+    max_rate: float
+    ignition_rate_floor: float
+    fuel_yield: wp.float64
+    char_fraction: wp.float64
+    h: float
+    emissivity: float
+    heat_of_pyrolysis: float
+
+
+def material_params(m: SolidMaterial) -> MaterialParams:
+    """The device struct of a ``SolidMaterial`` (same SI units; the law as its index in
+    ``PYROLYSIS_LAWS``)."""
+    s = MaterialParams()
+    s.density = m.density
+    s.specific_heat = m.specific_heat
+    s.conductivity = m.conductivity
+    s.pyrolysis_temperature = m.pyrolysis_temperature
+    s.ignition_temperature = m.ignition_temperature
+    s.law = PYROLYSIS_LAWS.index(m.pyrolysis_law)
+    s.linear_coefficient = m.linear_coefficient
+    s.arrhenius_prefactor = m.arrhenius_prefactor
+    s.activation_temperature = m.activation_temperature
+    s.max_rate = m.max_pyrolysis_rate
+    s.ignition_rate_floor = m.ignition_rate_floor
+    s.fuel_yield = wp.float64(m.fuel_yield)
+    s.char_fraction = wp.float64(m.char_fraction)
+    s.h = m.heat_transfer_coefficient
+    s.emissivity = m.emissivity
+    s.heat_of_pyrolysis = m.heat_of_pyrolysis
+    return s
+
+
+def material_array(materials, device) -> wp.array:
+    """The (len(materials),) device array of ``MaterialParams`` that the kernels index by
+    ``material_id``."""
+    return wp.array([material_params(m) for m in materials], dtype=MaterialParams, device=device)
+
+
+def stable_conduction_step(materials, dx: float, safety: float) -> float:
+    """``safety`` times the largest explicit conduction substep [s] of cells of edge ``dx`` [m] made
+    of ``materials``, ``F_FLOOR rho c dx^2 / (6 k)`` (see ``conduct``)."""
+    return safety * F_FLOOR * min(m.density * m.specific_heat for m in materials) * dx ** 2 / (
+        6.0 * max(m.conductivity for m in materials))
+
+
+# ------------------------------------------------------------------------------------------------
+# pyrolysis
+# ------------------------------------------------------------------------------------------------
+@wp.func
+def rate_law(m: MaterialParams, T: float):
+    r = float(0.0)
+    if T > m.pyrolysis_temperature:
+        if m.law == 0:
+            r = m.linear_coefficient * (T - m.pyrolysis_temperature)
+        else:
+            r = m.arrhenius_prefactor * wp.exp(-m.activation_temperature / T)
+        if T >= m.ignition_temperature:
+            r = wp.max(r, m.ignition_rate_floor)
+        r = wp.min(r, m.max_rate)
+    return r
+
+
+@wp.kernel
+def pyrolysis(temperature: wp.array3d[float], area: wp.array3d[float], material_id: wp.array3d[wp.int32],
+              materials: wp.array[MaterialParams], rate: wp.array3d[float], speed: wp.array3d[float],
+              any_burning: wp.array[wp.int32]):
+    """Pyrolysis rate [kg/(m^2 s)] of the surface cells and the regression speed
+    rate / (density (1 - char)) [m/s] (0 elsewhere); any_burning[0] (zeroed before) becomes 1 where
+    some cell pyrolyses."""
+    i, j, k = wp.tid()
+    r = float(0.0)
+    s = float(0.0)
+    if area[i, j, k] > 0.0:
+        m = materials[material_id[i, j, k]]
+        r = rate_law(m, temperature[i, j, k])
+        s = r / (m.density * (1.0 - float(m.char_fraction)))
+        if s > 0.0 and any_burning[0] == 0:
+            wp.atomic_max(any_burning, 0, wp.int32(1))
+    rate[i, j, k] = r
+    speed[i, j, k] = s
+
+
+def pyrolysis_rates(temperature, area, material_id, materials, rate, speed, any_burning, device) -> None:
+    """Pyrolysis rate ``rate`` [kg/(m^2 s)] and regression speed ``speed`` [m/s] of the surface cells
+    (``area`` > 0) from ``temperature`` [K]; ``any_burning`` (a (1,) int32 flag) is zeroed first and
+    becomes 1 where some cell pyrolyses. Launches only."""
+    any_burning.zero_()
+    wp.launch(pyrolysis, temperature.shape, [temperature, area, material_id, materials, rate, speed, any_burning],
+              device=device)
+
+
+# ------------------------------------------------------------------------------------------------
+# conduction
+# ------------------------------------------------------------------------------------------------
+@wp.func
+def conductance(phi: wp.array3d[float], material_id: wp.array3d[wp.int32], materials: wp.array[MaterialParams],
+                pi: float, ki: float, i: int, j: int, k: int, nx: int, ny: int, nz: int, dx: float):
+    # k_face * aperture * dx (face area dx^2 over the centre distance dx) [W/K]
+    if i < 0 or j < 0 or k < 0 or i >= nx or j >= ny or k >= nz:
+        return 0.0
+    pj = phi[i, j, k]
+    if not is_material(pj, dx):
+        return 0.0
+    kj = materials[material_id[i, j, k]].conductivity
+    aperture = wp.clamp(0.5 - 0.5 * (pi + pj) / dx, 0.0, 1.0)
+    return 2.0 * ki * kj / (ki + kj) * aperture * dx
+
+
+@wp.kernel
+def conduct(t_in: wp.array3d[float], t_out: wp.array3d[float], phi: wp.array3d[float], area: wp.array3d[float],
+            exposure: wp.array3d[float], gas_temperature: wp.array3d[float], rate: wp.array3d[float],
+            material_id: wp.array3d[wp.int32], materials: wp.array[MaterialParams], dx: float, dt: float,
+            nx: int, ny: int, nz: int):
+    """One conduction substep: explicit face fluxes, point-implicit boundary exchange
+    (h + h_rad)(T_gas - T) with h_rad = eps sigma (T_gas^2 + T^2)(T_gas + T), and the heat of
+    pyrolysis as a sink. With dt <= F_FLOOR rho c dx^2 / (6 k) every new temperature is a convex
+    combination of old temperatures and the gas temperature (maximum principle)."""
+    i, j, k = wp.tid()
+    T = t_in[i, j, k]
+    p = phi[i, j, k]
+    if not is_material(p, dx):
+        t_out[i, j, k] = T
+        return
+    m = materials[material_id[i, j, k]]
+    f = volume_fraction(p, dx)
+    cap = m.density * m.specific_heat * dx * dx * dx * wp.max(f, F_FLOOR) / dt  # [W/K]
+    ki = m.conductivity
+    g0 = conductance(phi, material_id, materials, p, ki, i - 1, j, k, nx, ny, nz, dx)
+    g1 = conductance(phi, material_id, materials, p, ki, i + 1, j, k, nx, ny, nz, dx)
+    g2 = conductance(phi, material_id, materials, p, ki, i, j - 1, k, nx, ny, nz, dx)
+    g3 = conductance(phi, material_id, materials, p, ki, i, j + 1, k, nx, ny, nz, dx)
+    g4 = conductance(phi, material_id, materials, p, ki, i, j, k - 1, nx, ny, nz, dx)
+    g5 = conductance(phi, material_id, materials, p, ki, i, j, k + 1, nx, ny, nz, dx)
+    flux = float(0.0)
+    if g0 > 0.0:
+        flux += g0 * (t_in[i - 1, j, k] - T)
+    if g1 > 0.0:
+        flux += g1 * (t_in[i + 1, j, k] - T)
+    if g2 > 0.0:
+        flux += g2 * (t_in[i, j - 1, k] - T)
+    if g3 > 0.0:
+        flux += g3 * (t_in[i, j + 1, k] - T)
+    if g4 > 0.0:
+        flux += g4 * (t_in[i, j, k - 1] - T)
+    if g5 > 0.0:
+        flux += g5 * (t_in[i, j, k + 1] - T)
+    num = cap * T + flux
+    den = cap
+    a = area[i, j, k] * exposure[i, j, k]
+    sink = float(0.0)
+    if a > 0.0:
+        tg = gas_temperature[i, j, k]
+        hr = m.emissivity * SIGMA * (tg * tg + T * T) * (tg + T)
+        H = (m.h + hr) * a
+        num += H * tg
+        den += H
+        sink = rate[i, j, k] * area[i, j, k] * m.heat_of_pyrolysis
+    tn = (num - sink) / den
+    if sink > 0.0:
+        # the sink uses the rate of the step's start: never let it cool below the pyrolysis onset
+        tn = wp.max(tn, wp.min(T, m.pyrolysis_temperature))
+    t_out[i, j, k] = tn
+
+
+def conduct_heat(temperature, tmp, phi, area, exposure, gas_temperature, rate, material_id, materials, dx: float,
+                 dt_sub: float, substeps: int, device) -> None:
+    """``substeps`` explicit conduction substeps of ``dt_sub`` [s] on ``temperature`` [K] in place
+    (ping-pong through the scratch array ``tmp``), with the boundary exchange from
+    ``gas_temperature`` [K] over ``area * exposure`` [m^2] and the heat of pyrolysis of ``rate``
+    [kg/(m^2 s)] as a sink. Launches only."""
+    nx, ny, nz = temperature.shape
+    src, dst = temperature, tmp
+    for _ in range(substeps):
+        wp.launch(conduct, temperature.shape, [src, dst, phi, area, exposure, gas_temperature, rate, material_id,
+                                               materials, dx, dt_sub, nx, ny, nz], device=device)
+        src, dst = dst, src
+    if src is not temperature:
+        wp.copy(temperature, src)
+
+
+# ------------------------------------------------------------------------------------------------
+# ignition
+# ------------------------------------------------------------------------------------------------
+@wp.kernel
+def hot_region(temperature: wp.array3d[float], phi: wp.array3d[float], origin: wp.vec3, dx: float,
+               lo: wp.vec3, hi: wp.vec3, value: float):
+    """Raises the temperature of material cells whose centre lies in the local box [lo, hi] to at
+    least ``value`` [K]."""
+    i, j, k = wp.tid()
+    if not is_material(phi[i, j, k], dx):
+        return
+    x = cell_center(origin, dx, i, j, k)
+    if x[0] >= lo[0] and x[1] >= lo[1] and x[2] >= lo[2] and x[0] <= hi[0] and x[1] <= hi[1] and x[2] <= hi[2]:
+        temperature[i, j, k] = wp.max(temperature[i, j, k], value)
+
+
+def apply_hot_region(temperature, phi, origin, dx: float, lo, hi, value: float, device) -> None:
+    """Raises ``temperature`` [K] of the material cells whose centre lies in the local box [lo, hi]
+    [m] to at least ``value`` [K]; ``origin`` [m] is the grid's lower corner."""
+    wp.launch(hot_region, temperature.shape, [temperature, phi, wp.vec3(*[float(v) for v in origin]), dx,
+                                              wp.vec3(*[float(v) for v in lo]), wp.vec3(*[float(v) for v in hi]),
+                                              float(value)], device=device)
