@@ -1,16 +1,18 @@
 """The coordinator of the two worlds: one ``Coupler`` owns, per solid, its FFD proxy and rigid
-pose, and runs the exchange of every substep (docs/architecture.md, "One substep"):
+pose, and runs the exchange of every substep, in this order (docs/architecture.md, "One substep"):
 
-1. solid -> fluid geometry: occupancy and boundary velocity of the fluid cells that the deformed
-   solid covers, from phi at their inverse-mapped local position;
-2. pyrolysis -> fuel: the mass each local cell lost, times the yield, splatted into the fluid's
-   fuel at its forward-mapped world position;
-   (3. the fluid step runs between ``pre_fluid`` and ``post_fluid``)
-4. fluid -> solid heat: the gas temperature at the forward-mapped surface of each local
-   near-surface cell becomes the solid's ``gas_temperature``;
-5. the solid step;
-6. the FFD update: surface values mapped onto the proxy faces, the proxy deformed.
+1. solid -> fluid geometry (``pre_fluid``): occupancy and boundary velocity of the fluid cells
+   that the deformed solid covers, from phi at their inverse-mapped local position;
+   (2. the fluid step runs between ``pre_fluid`` and ``post_fluid``)
+3. fluid -> solid heat: the gas temperature at the forward-mapped surface of each local
+   near-surface cell becomes the solid's ``gas_temperature`` (stage "heat");
+4. the solid step (stage "solid");
+5. pyrolysis -> fuel: the mass each local cell lost, times the yield, splatted into the fluid's
+   fuel at its forward-mapped world position, and
+6. the FFD update: surface values mapped onto the proxy faces, the proxy deformed (stage
+   "fuel_ffd").
 
+The fluid is seen only through its ``FluidPort`` (``fluid.state``).
 Neither the fluid nor the solid knows about the other, or that the solid is deformed (paper 6).
 All of it is Warp kernels with no host reads; statistics are read once per frame.
 """
@@ -144,7 +146,7 @@ class Coupler:
                 cs.set_pose(t)
 
     def pre_fluid(self, dt: float, t: float, upload_pose: bool = True) -> None:
-        """Step 1: geometry, solid -> fluid (step 2, the pyrolysis fuel, closes ``post_fluid``)."""
+        """Step 1: geometry, solid -> fluid (the pyrolysis fuel, step 5, closes ``post_fluid``)."""
         f = self.port
         nx, ny, nz = self._f_shape
         self.substeps += 1

@@ -157,7 +157,7 @@ def inject_fuel(
     f_origin: wp.vec3, f_dx: float, nx: int, ny: int, nz: int, solid: wp.array3d(dtype=float),
     fuel: wp.array3d(dtype=float), gas_temperature: wp.array3d(dtype=float), injected: wp.array(dtype=wp.float64),
 ):
-    """Step 2: the mass each local cell lost, times its material's fuel yield, splatted into the fluid's fuel
+    """Step 5: the mass each local cell lost, times its material's fuel yield, splatted into the fluid's fuel
     [kg/m^3] at its forward-mapped world position (trilinear weights summing to 1: mass exact)."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
@@ -223,7 +223,7 @@ def sample_gas_temperature(
     f_origin: wp.vec3, f_dx: float, nx: int, ny: int, nz: int, temperature: wp.array3d(dtype=float),
     gas_temperature: wp.array3d(dtype=float),
 ):
-    """Step 4: the gas temperature [K] next to each near-surface local cell, sampled in the world
+    """Step 3: the gas temperature [K] next to each near-surface local cell, sampled in the world
     at the forward-mapped position of the cell's surface point pushed ``offset`` [m] outward."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch

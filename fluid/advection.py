@@ -200,7 +200,7 @@ class Advector:
         self.dep_cell_fwd = wp.zeros(mc_shape, dtype=wp.vec3, device=device)
         """Forward-traced points of the cell centres (MacCormack's reverse step)."""
         self.packed = wp.zeros(grid.shape, dtype=wp.vec4, device=device)
-        """The four advected fields packed per cell (``kernels.pack4``), shape (nx, ny, nz), vec4."""
+        """The four advected fields packed per cell (``pack4``), shape (nx, ny, nz), vec4."""
         self.cell_hat = wp.zeros(mc_shape, dtype=wp.vec4, device=device)
         """Forward semi-Lagrangian results of the four fields, packed (MacCormack)."""
         fs = face_shapes(grid.shape)
@@ -213,7 +213,7 @@ class Advector:
     def cells(self, u, v, w, dtdx, ins, outs, schemes, solid, ambients):
         """Advect four cell-centred fields ins -> outs with the MAC velocity (u, v, w) at the start
         of the step; ``schemes`` and ``ambients`` (inflow value through open faces) per field.
-        The four fields are first packed per cell (``kernels.pack4``). Then, semi-Lagrangian only:
+        The four fields are first packed per cell (``pack4``). Then, semi-Lagrangian only:
         one launch (trace and step); with a MacCormack field: two, the forward step (storing its
         result, the range of its stencil and the forward point) and the reverse step with the
         clamped correction."""

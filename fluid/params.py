@@ -4,7 +4,7 @@ Every field carries ``metadata`` with ``unit``, ``doc`` and bounds (``gt``, ``ge
 ``le``) or ``choices``; sim's scene schema reads them, and ``FluidParams.__post_init__`` checks
 the same bounds so that a solver built from Python code is refused the same way.
 
-Model summary (the kernels in ``fluid/kernels.py`` implement it):
+Model summary (the kernels of ``fluid/combustion.py`` and ``fluid/forces.py`` implement it):
 
 * Combustion (first-order in fuel, oxygen-limited): where the gas temperature exceeds
   ``ignition_temperature`` a fraction ``1 - exp(-burn_rate * dt)`` of the local fuel burns. The

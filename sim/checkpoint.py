@@ -7,7 +7,8 @@ What is saved is exactly the fields of the parts' state dataclasses (``Simulatio
 stay out and renaming a private attribute cannot break resume. A field is a Warp array (restored
 in place with ``assign``, which keeps captured CUDA graphs valid), a numpy array, a number, a bool,
 or a dict / list of arrays. The file carries ``FORMAT_VERSION``; a checkpoint of another format,
-scene or release is refused with a message, never half restored.
+or whose fields or shapes do not match the states (another scene, or a firesim whose states
+differ), is refused with a message before anything is restored.
 """
 from __future__ import annotations
 

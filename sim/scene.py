@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from coupling.ffd.params import FFDParams
-from fluid.grid import FACES
+from fluid.grid import BOUNDARY_KINDS, FACES
 from fluid.params import DEFAULT_AMBIENT_TEMPERATURE, DEFAULT_GRAVITY, FluidParams
 from solid.params import ShapeSpec, SolidMaterial
 from solid.pose import HELD_ENDS, POSE_KINDS
@@ -40,12 +40,12 @@ def _f(default, unit, doc, **kw):
 class BoundaryConfig:
     """Boundary condition of each domain face: ``open`` (air flows freely, pressure 0) or ``wall``."""
 
-    x_min: str = _f("open", "", "boundary at the domain face of lowest x", choices=["open", "wall"])
-    x_max: str = _f("open", "", "boundary at the domain face of highest x", choices=["open", "wall"])
-    y_min: str = _f("open", "", "boundary at the domain face of lowest y", choices=["open", "wall"])
-    y_max: str = _f("open", "", "boundary at the domain face of highest y", choices=["open", "wall"])
-    z_min: str = _f("open", "", "boundary at the domain face of lowest z", choices=["open", "wall"])
-    z_max: str = _f("open", "", "boundary at the domain face of highest z", choices=["open", "wall"])
+    x_min: str = _f("open", "", "boundary at the domain face of lowest x", choices=list(BOUNDARY_KINDS))
+    x_max: str = _f("open", "", "boundary at the domain face of highest x", choices=list(BOUNDARY_KINDS))
+    y_min: str = _f("open", "", "boundary at the domain face of lowest y", choices=list(BOUNDARY_KINDS))
+    y_max: str = _f("open", "", "boundary at the domain face of highest y", choices=list(BOUNDARY_KINDS))
+    z_min: str = _f("open", "", "boundary at the domain face of lowest z", choices=list(BOUNDARY_KINDS))
+    z_max: str = _f("open", "", "boundary at the domain face of highest z", choices=list(BOUNDARY_KINDS))
 
     def as_dict(self) -> dict:
         return {f: getattr(self, f) for f in FACES}

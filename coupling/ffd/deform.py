@@ -15,9 +15,9 @@ import warp as wp
 from . import kernels as K
 from .lattice import Lattice
 from .mapping import FaceMap
-from .params import FFDParams
+from .params import ANCHORS, FFDParams
 
-_ANCHORS = {"none": 0, "tail": 1, "head": 2}
+_ANCHORS = {name: i for i, name in enumerate(ANCHORS)}  # the kernels' anchor codes
 
 #: A stick cell's inner side edge keeps at least this fraction of its rest length.
 MIN_INNER_EDGE = 0.2

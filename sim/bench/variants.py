@@ -121,10 +121,10 @@ def gpu_ms(fn, device, count):
 
 
 def run(res, device, count, log, parts):
-    from sim.bench import match_scene
+    from sim.bench.run import match_scene
     from sim.simulation import Simulation
 
-    from sim.bench import U_REF
+    from sim.bench.run import U_REF
 
     scene = match_scene(res, device)
     sim = Simulation(scene, device=device, capture=False)
@@ -268,9 +268,9 @@ def run(res, device, count, log, parts):
 
 
 def poisson(res, device, log):
-    """The benchmark's Poisson solve (``sim.bench.bench_poisson``) with the small levels in one
+    """The benchmark's Poisson solve (``sim.bench.run.bench_poisson``) with the small levels in one
     launch or not: ms per solve (graph replay on CUDA), iterations, kernel launches of one solve."""
-    from sim.bench import bench_poisson
+    from sim.bench.run import bench_poisson
 
     import fluid.pressure.solver as P
 

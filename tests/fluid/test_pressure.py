@@ -1,4 +1,4 @@
-"""Tests of the MGPCG pressure solver (fluid/pressure.py) against an independent numpy model of the
+"""Tests of the MGPCG pressure solver (fluid/pressure/) against an independent numpy model of the
 same matrix: dense solves, true residuals, closed-box compatibility, iteration bounds, warm start,
 graph capture, symmetry of the preconditioner and an analytic Poisson solution."""
 
