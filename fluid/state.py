@@ -13,7 +13,6 @@ behind the same port.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import warp as wp
@@ -126,8 +125,3 @@ class FluidPort:
     """Solid occupancy [0..1], (nx, ny, nz): written."""
     solid_velocity: wp.array
     """Solid velocity [m/s], vec3 (nx, ny, nz): written."""
-
-
-def state_fields(obj) -> dict:
-    """name -> value of the fields of a state dataclass (``FluidState`` or any other part's)."""
-    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}

@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-import numpy as np
 import warp as wp
 
 
@@ -64,21 +63,6 @@ class SolidState:
                    fuel_released_cell_total=wp.zeros(shape, **f64), pyrolysis_rate=wp.zeros(shape, **f32),
                    surface_area=wp.zeros(shape, **f32), gas_temperature=wp.full(shape, ambient_temperature, **f32),
                    exposure=wp.ones(shape, **f32), material_id=wp.zeros(shape, dtype=wp.int32, device=device))
-
-    def snapshot(self) -> dict:
-        """Host copies of every field: numpy arrays for the device arrays, the host numbers as they are."""
-        return {name: (v.numpy().copy() if isinstance(v, wp.array) else v)
-                for name, v in ((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))}
-
-    def restore(self, snapshot: dict) -> None:
-        """Sets every field from ``snapshot`` (as ``snapshot()`` returns it); device arrays are written
-        in place, so captured graphs that hold them stay valid."""
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, wp.array):
-                v.assign(np.asarray(snapshot[f.name]))
-            else:
-                setattr(self, f.name, type(v)(snapshot[f.name]))
 
 
 @dataclass(eq=False)

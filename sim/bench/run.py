@@ -32,7 +32,6 @@ recomputed from its solution with the same host formula as ours (``poisson_resid
 measurements, never test assertions. Method and figures: docs/performance.md.
 """
 import json
-import math
 import os
 import statistics
 import sys

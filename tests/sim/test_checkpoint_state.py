@@ -93,22 +93,16 @@ def test_fluid_arrays_are_state_scratch_or_stage_buffers():
     assert stray == [], f"arrays neither state nor scratch: {stray}"
 
 
-def test_resumed_coupled_run_equals_the_uninterrupted_run_in_every_array():
+def test_resumed_coupled_run_equals_the_uninterrupted_run_in_every_array(tmp_path):
     scene = load_scene(MATCH, TINY)
     a = Simulation(scene)
     for _ in range(2):
         a.advance_frame()
-    saved = {k: (v.numpy() if isinstance(v, wp.array) else v) for k, _, _, v in checkpoint.walk(a.states())}
+    path = str(tmp_path / "checkpoint.npz")
+    checkpoint.save(path, a.states(), {})
     b = Simulation(scene)
     b.advance_frame()  # b's arrays now hold another history (frame 1 only)
-    # restore a's frame-2 states into b, as --resume does
-    for key, owner, name, value in checkpoint.walk(b.states()):
-        if isinstance(value, wp.array):
-            value.assign(saved[key])
-        elif isinstance(owner, (dict, list)):
-            owner[name] = saved[key]
-        else:
-            setattr(owner, name, saved[key])
+    checkpoint.load(path, b.states())  # a's frame-2 states into b, as --resume does
     b.time, b.frame, b.substeps_total = a.time, a.frame, a.substeps_total
     b.restored()
     for _ in range(2):

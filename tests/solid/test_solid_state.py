@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from sim import checkpoint
 from solid import ShapeSpec, SolidBody, SolidMaterial
 from solid.state import SCRATCH_FIELDS, STATE_FIELDS, SolidScratch, SolidState
 
@@ -84,8 +85,8 @@ def _fields(b):
 
 
 @pytest.mark.parametrize("mode", ["auto", "gated"])
-def test_copied_state_continues_bit_for_bit(device, mode):
-    """A fresh body given another's state (numpy copies of every SolidState field) steps exactly like
+def test_copied_state_continues_bit_for_bit(device, mode, tmp_path):
+    """A fresh body given another's state (through the checkpoint's save and load) steps exactly like
     it; left at the fresh body's regressed_since_reinit = 0, its reinitialisation falls a step later
     and phi differs."""
 
@@ -105,13 +106,16 @@ def test_copied_state_continues_bit_for_bit(device, mode):
     assert a.reinit_interval(DT) > warm + 1  # the copy happens between two reinitialisations ...
     step(a, warm)
     assert 0.0 < a.state.regressed_since_reinit < a.dx
-    snap = a.state.snapshot()
-    assert set(snap) == set(STATE_FIELDS)
+    path = str(tmp_path / "solid.npz")
+    checkpoint.save(path, {"s": a.state}, {})
+    with np.load(path) as z:
+        assert {k[2:] for k in z.files if k.startswith("s.")} == set(STATE_FIELDS)
     b = fresh()
-    b.state.restore(snap)
+    checkpoint.load(path, {"s": b.state})
     assert b.state.regressed_since_reinit == a.state.regressed_since_reinit
     c = fresh()
-    c.state.restore({**snap, "regressed_since_reinit": 0.0})
+    checkpoint.load(path, {"s": c.state})
+    c.state.regressed_since_reinit = 0.0
     b_steps = a.reinit_interval(DT) - warm + 1
     assert b_steps < a.reinit_interval(DT)  # ... and a (not c) reinitialises within the steps below
     step(a, b_steps)
