@@ -228,6 +228,30 @@ def ghost_index(c: int, n: int, open_lo: int, open_hi: int) -> int:
 
 
 @wp.func
+def beyond_open_face(p: wp.vec3, n: wp.vec3i, open_lo: wp.vec3i, open_hi: wp.vec3i, skip: int) -> bool:
+    """Whether cell-index position ``p`` lies outside the domain [0, n] through an open face whose
+    normal is not axis ``skip`` (-1: any open face): the far field, where the air is ambient and
+    at rest."""
+    out = False
+    for a in range(3):
+        if a != skip and ((p[a] < 0.0 and open_lo[a] == 1) or (p[a] > float(n[a]) and open_hi[a] == 1)):
+            out = True
+    return out
+
+
+@wp.func
+def touches_open_ghost(p: wp.vec3, n: wp.vec3i, open_lo: wp.vec3i, open_hi: wp.vec3i) -> bool:
+    """Whether the trilinear cell-centred stencil at cell-index position ``p`` (``stencil4``) gives
+    weight to an ambient ghost cell beyond an open domain face (n cells per axis)."""
+    out = False
+    for a in range(3):
+        g = p[a] - 0.5
+        if (g < 0.0 and open_lo[a] == 1) or (g > float(n[a] - 1) and open_hi[a] == 1):
+            out = True
+    return out
+
+
+@wp.func
 def stencil4(a: wp.array3d(dtype=wp.vec4), solid: wp.array3d(dtype=float), p: wp.vec3,
              open_lo: wp.vec3i, open_hi: wp.vec3i, ambient: wp.vec4, fallback: wp.vec4):
     """(value, min, max) of four cell-centred scalars, packed per cell in ``a`` (``pack4``), at

@@ -6,7 +6,10 @@ Jensen 2002), one ``step(dt)`` per substep:
 1. fuel found inside solid cells (pyrolysis splats) moves to the neighbouring gas cells;
 2. advection of velocity, temperature, fuel, smoke and flame with the velocity at the start of
    the step: semi-Lagrangian with an RK2 backtrace, or MacCormack with the clamping limiter
-   (Selle et al. 2008), per field; the fuel optionally gets a global conservative correction;
+   (Selle et al. 2008), per field, its correction made only where both traces stay inside the
+   domain; fuel and smoke, densities, in conservative form (diluted locally by the expansion,
+   exp(-div u dt)); the fuel optionally gets a global conservative correction of what the
+   interpolation loses or gains; the far field beyond open faces is ambient air at rest;
 3. combustion (heat release, smoke, flame, expansion source S) and cooling/dissipation;
 4. forces: ideal-gas buoyancy and smoke weight against the gravity vector, vorticity confinement,
    applied on the faces in the same pass that imposes the face boundary conditions (0 on walls,
@@ -47,6 +50,10 @@ from .reduce import launch, launch_reduce, launch_reduce_over
 from .state import FluidPort, FluidScratch, FluidState
 
 __all__ = ["FluidSolver", "advect_scalar", "advect_velocity", "divergence", "project"]
+
+#: Which of the advected (temperature, fuel, smoke, flame) are densities [kg/m^3] that the gas's
+#: expansion dilutes (``fluid.advection.pack4``): fuel and smoke.
+DENSITY_FIELDS = (0.0, 1.0, 1.0, 0.0)
 
 
 class FluidSolver:
@@ -150,7 +157,7 @@ class FluidSolver:
         adv.cells(s.u, s.v, s.w, dtdx, (s.temperature, s.fuel, s.density, s.flame),
                   (x.t_adv, x.f_adv, x.d_adv, x.l_adv),
                   (sch["temperature"], sch["fuel"], sch["density"], sch["flame"]),
-                  x.solid, (self.ambient_temperature, 0.0, 0.0, 0.0))
+                  x.solid, (self.ambient_temperature, 0.0, 0.0, 0.0), DENSITY_FIELDS)
         if conserve:
             launch_reduce_over(C.fuel_sum, x.f_adv, [x.f_adv, x.solid, g.cell_volume, x.fuel_acc, 2], d)
         adv.velocity(s.u, s.v, s.w, (x.u_adv, x.v_adv, x.w_adv), dtdx, sch["velocity"])
@@ -204,6 +211,29 @@ class FluidSolver:
         hi_i = (np.asarray(hi, dtype=float) - g.lower) / g.dx
         launch(C.hot_region, self.temperature,
                 [self.temperature, wp.vec3(*lo_i), wp.vec3(*hi_i), float(temperature)], self.device)
+
+    def burner(self, shape: str, center, extent, heat_release_rate: float, thickness: float | None = None,
+               fuel_temperature: float | None = None, pilot_temperature: float | None = None):
+        """A gas burner on this solver's grid (``fluid.sources.Burner``) that injects fuel at
+        ``heat_release_rate / heat_of_combustion`` [kg/s] into this solver's ``fuel``. ``shape``:
+        "disc" (perpendicular to ``gravity``, ``extent`` its diameter, the layer of ``thickness``
+        above it; None: one cell) or "box" (``extent`` its edge lengths) [m]; ``fuel_temperature``
+        [K] (None: ambient); ``pilot_temperature`` [K] (None: ``ignition_temperature`` + 100 K).
+        The caller runs ``inject(dt)`` once per substep and sets its window with ``switch``."""
+        from .sources import Burner, up_vector
+
+        p = self.params
+        if not float(heat_release_rate) >= 0.0:
+            raise ValueError(f"burner heat_release_rate = {heat_release_rate!r} [W] must be >= 0")
+        if not p.heat_of_combustion > 0.0:
+            raise ValueError("a burner needs heat_of_combustion > 0 (its fuel rate is heat_release_rate / "
+                             "heat_of_combustion)")
+        up = up_vector(self.gravity) if shape == "disc" else None
+        return Burner(self.grid, self.state.fuel, self.state.temperature, shape, center, extent, thickness, up,
+                      float(heat_release_rate) / p.heat_of_combustion,
+                      self.ambient_temperature if fuel_temperature is None else fuel_temperature,
+                      p.ignition_temperature + 100.0 if pilot_temperature is None else pilot_temperature,
+                      p.air_density, p.specific_heat, self.device)
 
     # -- once per frame ---------------------------------------------------------------------------
     def max_speed(self) -> float:

@@ -152,7 +152,8 @@ def run(res, device, count, log, parts):
 
     def fused(kt, km):
         def go():
-            wp.launch(advection.pack4, n, [*ins, packed], device=device)
+            wp.launch(advection.pack4, n, [*ins, packed, u, v, w, f.solid, wp.vec4(0.0, 1.0, 1.0, 0.0), dtdx],
+                      device=device)
             wp.launch(kt, n, [u, v, w, packed, *out, hat, lo4, hi4, fwd, f.solid, lo, hi, wp.vec4(*amb4), dtdx, 1],
                       device=device)
             wp.launch(km, n, [packed, hat, *out, lo4, hi4, fwd, f.solid, lo, hi, wp.vec4(*amb4), wp.vec4(1.0)],
@@ -176,7 +177,7 @@ def run(res, device, count, log, parts):
     fout = wp.zeros_like(u)
     for r in ((None, 48, 64) if "face" in parts else (None,)):
         kern = capped(advection.advect_face_traced, r)
-        t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx], device=device), device, count)
+        t = gpu_ms(lambda: wp.launch(kern, u.size, [u, v, w, u, fout, 0, dtdx, lo, hi], device=device), device, count)
         rec["variants"][f"face u regs {r}"] = t
         log(f"{res}^3 face u regs {r}: {t.get('total_ms', float('nan')):.4f} ms")
 

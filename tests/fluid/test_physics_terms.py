@@ -273,19 +273,33 @@ def test_velocity_dissipation_rate(device):
     Catches: the damping dropped, its sign flipped (flow growing), or its rate wrong."""
     vel, rate, dt = (0.3, -0.2, 0.1), 5.0, 0.02
     s = _at_rest(device, dataclasses.replace(QUIET, velocity_dissipation=rate), velocity=vel, dt=dt)
-    for arr, c in zip((s.u, s.v, s.w), vel):
-        np.testing.assert_allclose(arr.numpy(), c * np.exp(-rate * dt), rtol=1e-5)
+    # faces whose departure point lies beyond an open face tangential to them take the far field's
+    # air at rest (0 m/s); here that is the first layer of v and w faces on the inflow side x_min
+    shift = np.asarray(vel) * dt / 0.01  # [cells] per step
+    for c, (arr, v0) in enumerate(zip((s.u, s.v, s.w), vel)):
+        shape = arr.shape
+        pos = np.stack(np.meshgrid(*[np.arange(n, dtype=float) for n in shape], indexing="ij"), axis=-1)
+        pos += np.array([0.5, 0.5, 0.5]) - 0.5 * np.eye(3)[c]
+        dep = pos - shift
+        far = np.zeros(shape, bool)
+        for a in range(3):
+            if a != c:
+                far |= (dep[..., a] < 0.0) | (dep[..., a] > 8.0)
+        assert far.sum() == (0 if c == 0 else 8 * 9)  # the v and w faces of the layer i = 0
+        np.testing.assert_allclose(arr.numpy(), np.where(far, 0.0, v0 * np.exp(-rate * dt)), rtol=1e-5, atol=1e-7)
 
 
 # ------------------------------------------------------------------------------------------------
 # MacCormack velocity advection: the limiter
 
 def _step_and_peak(shape):
-    """u: a step from 0.2 to 1.2 m/s across y; v: a uniform 0.5 m/s along y; w: a two-face peak of
+    """u: a step from 0.6 to 1.2 m/s across y; v: a uniform 0.5 m/s along y; w: a two-face peak of
     1 m/s across y. Each component is uniform along its own axis (no divergence), so the velocity
-    carries u and w half a cell along y per step of 0.01 s on 1 cm cells."""
+    carries u and w half a cell along y per step of 0.01 s on 1 cm cells. u is fast enough
+    everywhere, and slow enough, that the inflow through x_min reaches exactly the first layer of
+    v and w faces, uniformly (it adds no divergence)."""
     fs = _face_shapes(shape)
-    u = np.full(fs[0], 0.2, np.float32)
+    u = np.full(fs[0], 0.6, np.float32)
     u[:, 8:, :] = 1.2
     v = np.full(fs[1], 0.5, np.float32)
     w = np.zeros(fs[2], np.float32)
@@ -305,10 +319,15 @@ def test_maccormack_velocity_limiter(device, path):
     Through ``advect_velocity`` and through ``FluidSolver.step`` with velocity_advection =
     "maccormack" (every other term off; the flow has no divergence, so the projection keeps it).
 
+    The box is open, and the far field's air at rest flows in through x_min and z_min (u and w
+    carry the velocity along x and z by up to 1.2 cells a step); the check covers the faces that
+    inflow cannot reach in three steps (i and k from 6).
+
     Catches: the clamp of the velocity's MacCormack correction removed or widened."""
-    shape, dx, dt = (4, 16, 4), 0.01, 0.01
+    shape, dx, dt = (14, 16, 11), 0.01, 0.01
     g = FluidGrid(shape, dx)
     u0, v0, w0 = _step_and_peak(shape)
+    crop = (slice(6, 10), slice(None), slice(6, 10))
 
     def advect(scheme, steps):
         if path == "advect_velocity":
@@ -319,25 +338,30 @@ def test_maccormack_velocity_limiter(device, path):
             return [tuple(a.numpy() for a in o) for o in out]
         s = FluidSolver(g, dataclasses.replace(QUIET, velocity_advection=scheme), ambient_temperature=T_AMB,
                         device=device)
-        for arr, a in zip((s.u, s.v, s.w), (u0, v0, w0)):
+        # without the peak: its inflow through z_min would bring air at rest into v unevenly along
+        # y, a divergence that the projection answers everywhere
+        for arr, a in zip((s.u, s.v, s.w), (u0, v0, 0.0 * w0)):
             arr.assign(a)
-        out = [(u0, v0, w0)]
+        out = [(u0, v0, 0.0 * w0)]
         for _ in range(steps):
             s.step(dt)
             out.append(tuple(a.numpy().copy() for a in (s.u, s.v, s.w)))
         return out
 
-    mc = advect("maccormack", 3)
+    # through the solver one step: from the second on, the still air that entered through x_min
+    # (slower where u is slower) is a divergence that the projection answers everywhere, ~1e-2 m/s
+    # after three steps, a 3-D flow whose bounds are no longer those of a stencil along y
+    mc = [tuple(a[crop] for a in o) for o in advect("maccormack", 3 if path == "advect_velocity" else 1)]
     tol = 1e-5
     for before, after in zip(mc[:-1], mc[1:]):
-        for c in (0, 2):
+        for c in ((0, 2) if path == "advect_velocity" else (0,)):
             b, a = before[c], after[c]
             # the stencil along y of a departure point half a cell upstream: faces j - 1 and j
             lo = np.minimum(b[:, :-1, :], b[:, 1:, :])
             hi = np.maximum(b[:, :-1, :], b[:, 1:, :])
             assert (a[:, 1:, :] >= lo - tol).all() and (a[:, 1:, :] <= hi + tol).all()
         np.testing.assert_allclose(after[1], 0.5, rtol=1e-5)
-    for c, (lo, hi) in ((0, (0.2, 1.2)), (2, (0.0, 1.0))):
+    for c, (lo, hi) in ((0, (0.6, 1.2)), (2, (0.0, 1.0)))[:2 if path == "advect_velocity" else 1]:
         assert mc[-1][c].min() >= lo - tol and mc[-1][c].max() <= hi + tol
-    sl = advect("semi_lagrangian", 1)
+    sl = [tuple(a[crop] for a in o) for o in advect("semi_lagrangian", 1)]
     assert np.abs(mc[1][0] - sl[1][0]).max() > 0.05  # the correction is active at the step
