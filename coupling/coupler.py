@@ -75,6 +75,8 @@ class CoupledSolid:
         self.world_phi = wp.zeros(port.grid.shape, dtype=float, device=device)
         self.fuel_injected = wp.zeros(1, dtype=wp.float64, device=device)
         self.aabb = wp.zeros(2, dtype=wp.vec3, device=device)
+        self.outside = wp.zeros(1, dtype=wp.int32, device=device)
+        """Lattice vertices outside the fluid domain, counted by ``Coupler.stats`` (int32, (1,))."""
         self.rest_lattice_world = None
         self.set_pose(0.0)
         self.rest_lattice_world = self.lattice_world()
@@ -115,6 +117,7 @@ class Coupler:
         self._f_origin = wp.vec3(*[float(o) for o in g.origin])
         self._f_dx = float(g.dx)
         self._f_shape = tuple(int(n) for n in g.shape)
+        self._f_hi = wp.vec3(*[float(o) + float(g.dx) * int(n) for o, n in zip(g.origin, g.shape)])
         #: how far outside a solid surface [m] fuel is released and the gas temperature is read:
         #: one fluid cell, so both land in the gas next to the solid rather than in its cells
         self.gas_offset = float(g.dx)
@@ -251,8 +254,24 @@ class Coupler:
                        float(np.linalg.norm(vel, axis=1).max(initial=0.0)))
         return best
 
+    def lattice_outside_domain(self, name: str) -> int:
+        """Lattice vertices of solid ``name`` outside the fluid domain (kernel, then a host read)."""
+        cs = self.solids[name]
+        cs.outside.zero_()
+        wp.launch(K.lattice_outside_domain, cs.proxy.lattice.vertex_count,
+                  [cs.proxy.lattice.deformed, cs.pose_R, cs.pose_v, self._f_origin, self._f_hi,
+                   cs.outside], device=self.device)
+        return int(cs.outside.numpy()[0])
+
     def stats(self) -> dict:
-        """Per solid: the body's books, the lattice in world space, and the bend measures."""
+        """Per solid: the body's books, the lattice in world space, the bend measures and the
+        lattice's validity since the previous call (the FFD updates' device checks):
+        ``lattice_min_volume_ratio`` (smallest signed tet volume ratio deformed / rest),
+        ``lattice_inverted_tets`` (most tets at or below ``ffd.tetmap.MIN_VOLUME_RATIO`` after
+        one update; anything above 0 means the limiter could not keep the lattice valid),
+        ``lattice_min_edge_ratio`` (smallest tet edge / its rest length), ``lattice_tets``,
+        ``lattice_limited_vertices`` (vertex steps the limiter cut or undid) and
+        ``lattice_outside_domain`` (lattice vertices outside the fluid domain now)."""
         solids = {}
         total = 0.0
         up = -np.asarray(self.port.gravity, dtype=float)
@@ -269,6 +288,12 @@ class Coupler:
                 "burning": bs.get("burning"), "lattice": lat.tolist(), "lattice_kind": cs.proxy.lattice.kind,
             }
             rec.update(bend_measures(cs, lat, up))
+            q = cs.proxy.quality_stats()
+            rec.update({"lattice_min_volume_ratio": q["min_volume_ratio"],
+                        "lattice_inverted_tets": q["inverted_tets"],
+                        "lattice_min_edge_ratio": q["min_edge_ratio"], "lattice_tets": q["tets"],
+                        "lattice_limited_vertices": q["limited_vertices"],
+                        "lattice_outside_domain": self.lattice_outside_domain(name)})
             solids[name] = rec
         return {"fuel_injected_total": total, "solids": solids}
 

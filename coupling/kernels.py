@@ -73,6 +73,18 @@ def world_bounds(deformed: wp.array(dtype=wp.vec3), pose_R: wp.array(dtype=wp.ma
 
 
 @wp.kernel
+def lattice_outside_domain(deformed: wp.array(dtype=wp.vec3), pose_R: wp.array(dtype=wp.mat33),
+                           pose_v: wp.array(dtype=wp.vec3), lo: wp.vec3, hi: wp.vec3,
+                           count: wp.array(dtype=wp.int32)):
+    """count[0] += 1 for every lattice vertex whose world position lies outside the fluid domain
+    [lo, hi] [m] (on its boundary counts as inside)."""
+    v = wp.tid()
+    x = pose_R[0] * deformed[v] + pose_v[0]
+    if x[0] < lo[0] or x[1] < lo[1] or x[2] < lo[2] or x[0] > hi[0] or x[1] > hi[1] or x[2] > hi[2]:
+        wp.atomic_add(count, 0, 1)
+
+
+@wp.kernel
 def lattice_velocity(deformed: wp.array(dtype=wp.vec3), previous: wp.array(dtype=wp.vec3), inv_dt: float,
                      velocity: wp.array(dtype=wp.vec3)):
     """Velocity of the lattice vertices in the deformed-local frame [m/s]; keeps the new positions."""

@@ -92,8 +92,12 @@ class FluidParams:
     buoyancy_smoke: float = _f(1.0, "1", "scale of the smoke weight g * smoke / air_density; 1 is "
                                "physical", ge=0.0)
     """Scale of the smoke weight [dimensionless]."""
-    vorticity_confinement: float = _f(10.0, "1/s", "epsilon of vorticity confinement "
-                                      "f = epsilon * dx * (N x omega) (Fedkiw, Stam & Jensen 2001)", ge=0.0)
+    vorticity_confinement: float = _f(0.0, "1/s", "epsilon of vorticity confinement "
+                                      "f = epsilon * dx * (N x omega) (Fedkiw, Stam & Jensen 2001); 0 (off) by "
+                                      "default: a match or paper flame is laminar, and the confinement, which "
+                                      "restores the swirl a coarse grid loses in a turbulent fire, makes such a "
+                                      "flow chaotic (a coupled run then no longer converges as dt shrinks); "
+                                      "5-20 for the look of a large, turbulent fire", ge=0.0)
     """Vorticity confinement strength epsilon [1/s]."""
 
     # --- cooling and dissipation ---------------------------------------------------------------

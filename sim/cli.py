@@ -188,7 +188,9 @@ class _Progress:
 
 def _frame_line(rec) -> str:
     fl = rec["fluid"]
-    parts = [f"t={rec['time']:.3f}s", f"substeps={rec['substeps']}", f"wall={rec['wall_s']:.2f}s"]
+    sub = f"substeps={rec['substeps']}" + (" (max_substeps: dt longer than cfl/max_dt ask)"
+                                           if rec.get("substeps_limited") else "")
+    parts = [f"t={rec['time']:.3f}s", sub, f"wall={rec['wall_s']:.2f}s"]
     if fl.get("max_temperature") is not None:
         parts.append(f"Tmax={fl['max_temperature']:.0f}K")
     mass = [s.get("mass") for s in rec.get("solids", {}).values() if s.get("mass") is not None]

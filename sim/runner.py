@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import platform
 import signal
+import warnings
 
 import numpy as np
 
@@ -27,7 +28,8 @@ CHECKPOINT = "checkpoint.npz"
 
 
 class RunError(RuntimeError):
-    """A run that cannot go on (NaN, interrupted); earlier frames and checkpoints stay intact."""
+    """A run that cannot go on (NaN, an inverted lattice, interrupted); earlier frames and
+    checkpoints stay intact."""
 
     def __init__(self, message: str, exit_code: int = 1):
         super().__init__(message)
@@ -78,6 +80,7 @@ class Runner:
         self.frames = frames or scene.time.frames
         self.progress = progress
         self.stop_requested = False
+        self.warned_outside = set()  # solids already warned about leaving the fluid domain
         prepare_dir(out_dir, force, resume)
         self.manifest_path = os.path.join(out_dir, MANIFEST)
         self.checkpoint_path = os.path.join(out_dir, CHECKPOINT)
@@ -154,6 +157,7 @@ class Runner:
                     raise RunError(f"the simulation blew up: NaN or Inf in field {bad} at frame {record['index']} "
                                    f"(t = {record['time']:.4f} s); frames 1..{record['index'] - 1} are intact. "
                                    f"Try a smaller time.cfl or more time.max_substeps.")
+                self._check_lattices(record)
                 record["files"] = self._write_files(record["index"])
                 self.manifest["frames"].append(_jsonable(record))
                 self.manifest["status"] = "running"
@@ -171,6 +175,33 @@ class Runner:
             if old is not None:
                 signal.signal(signal.SIGINT, old)
         return self.manifest
+
+    def _check_lattices(self, record: dict) -> None:
+        """Per solid, from the frame's statistics: a lattice with inverted (or flat) tets stops
+        the run, as a NaN does (the frame is not listed, status "failed", exit code 1); a lattice
+        leaving the fluid domain is warned about once per solid and noted in ``warnings``."""
+        index, t = record["index"], record["time"]
+        for name, s in record.get("solids", {}).items():
+            bad = s.get("lattice_inverted_tets") or 0
+            if bad > 0:
+                msg = (f"the FFD lattice of solid {name!r} could not be kept valid at frame {index}: {bad} of "
+                       f"its {s.get('lattice_tets')} tets inverted or flat (smallest volume ratio "
+                       f"{s.get('lattice_min_volume_ratio'):.3g})")
+                self.manifest["status"] = "failed"
+                self.manifest["error"] = msg
+                write_json(self.manifest_path, self.manifest)
+                raise RunError(f"{msg} (t = {t:.4f} s); frames 1..{index - 1} are intact. Try a smaller "
+                               f"ffd.alpha or ffd.max_rotation_rate, or a finer ffd lattice.")
+            out = s.get("lattice_outside_domain") or 0
+            if out > 0 and name not in self.warned_outside:
+                self.warned_outside.add(name)
+                if any(w.startswith(f"solid {name!r}: ") for w in self.manifest.get("warnings", [])):
+                    continue  # a resumed run: warned before
+                msg = (f"solid {name!r}: {out} of its {len(s.get('lattice') or [])} FFD lattice vertices are "
+                       f"outside the fluid domain at frame {index} (t = {t:.4f} s); the fluid sees that part of "
+                       f"the solid only through its border cells (docs/ffd.md, 'Outside the fluid domain')")
+                self.manifest.setdefault("warnings", []).append(msg)
+                warnings.warn(f"firesim: {msg}", RuntimeWarning, stacklevel=2)
 
     def _on_sigint(self, signum, frame):
         if self.stop_requested:  # a second Ctrl-C: stop now

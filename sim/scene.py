@@ -26,6 +26,9 @@ from solid.pose import HELD_ENDS, POSE_KINDS
 from .schema import SceneError, build, locate
 
 GRID_NAMES = ("density", "temperature", "flame", "fuel", "velocity", "levelset")
+BURNER_SHAPES = ("disc", "box")
+"""The shapes of ``[burner.NAME]``: those of ``fluid.sources.BURNER_SHAPES`` (a test checks that they
+agree; that module compiles Warp kernels, which loading a scene must not import)."""
 
 
 def _f(default, unit, doc, **kw):
@@ -79,12 +82,29 @@ class TimeConfig:
     fps: float = _f(30.0, "1/s", "frames per simulated second", gt=0.0, le=1000.0)
     frames: int = _f(30, "", "number of frames to simulate", ge=1, le=100000)
     cfl: float = _f(1.0, "", "CFL number: a substep moves the fastest air by at most cfl cells", gt=0.0, le=10.0)
+    max_dt: Optional[float] = _f(None, "s", "longest substep: each frame has at least ceil(frame time / max_dt) "
+                                 "substeps, whatever the air speed (null: no bound); halving it halves the step "
+                                 "where it governs", gt=0.0)
     min_substeps: int = _f(1, "", "fewest substeps per frame", ge=1, le=10000)
-    max_substeps: int = _f(8, "", "most substeps per frame (the CFL count is clamped to this)", ge=1, le=10000)
+    max_substeps: int = _f(8, "", "most substeps per frame: the count from cfl and max_dt is clamped to "
+                           "this (a bound against a runaway flow; where it binds, dt is longer than cfl and "
+                           "max_dt ask for)", ge=1, le=10000)
 
     def __post_init__(self):
         if self.max_substeps < self.min_substeps:
             raise ValueError(f"max_substeps ({self.max_substeps}) is below min_substeps ({self.min_substeps})")
+
+    def wanted_substeps(self, frame_dt: float, umax: float, dx: float) -> int:
+        """Substeps that ``cfl`` and ``max_dt`` ask for in a frame of ``frame_dt`` [s] with the
+        fastest motion ``umax`` [m/s] on cells of ``dx`` [m] (before ``min/max_substeps``)."""
+        n = math.ceil(frame_dt * umax / (self.cfl * dx)) if umax > 0 else 1
+        if self.max_dt is not None:
+            n = max(n, math.ceil(frame_dt / self.max_dt - 1e-9))
+        return int(n)
+
+    def substeps(self, frame_dt: float, umax: float, dx: float) -> int:
+        """``wanted_substeps`` clamped to [min_substeps, max_substeps]."""
+        return int(min(max(self.wanted_substeps(frame_dt, umax, dx), self.min_substeps), self.max_substeps))
 
 
 @dataclass
@@ -152,6 +172,65 @@ class IgnitionConfig:
 
 
 @dataclass
+class BurnerConfig:
+    """A gas burner: fuel gas injected at a constant heat release rate (a fire-science burner).
+
+    The fuel mass rate is ``heat_release_rate / fluid.heat_of_combustion`` [kg/s], spread over the
+    gas cells the burner covers by each cell's share of its volume (exact in total, also for a
+    burner smaller than a cell). The model has no flame speed, so a burner without a pilot is not
+    lit by anything; the pilot holds its cells above ``fluid.ignition_temperature``."""
+
+    shape: str = _f("disc", "", "disc: a horizontal disc perpendicular to the gravity vector, its outlet at "
+                    "center, the fuel entering the layer of thickness above it (along -gravity); box: an "
+                    "axis-aligned box of size around center, the fuel entering its volume",
+                    choices=list(BURNER_SHAPES))
+    center: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "m", "world centre of the disc's outlet, or of the box")
+    diameter: Optional[float] = _f(None, "m", "disc: its diameter (required for a disc)", gt=0.0)
+    size: Optional[tuple[float, float, float]] = _f(None, "m", "box: its edge lengths (required for a box)", gt=0.0)
+    thickness: Optional[float] = _f(None, "m", "disc: depth of the injection layer along -gravity (null: one "
+                                    "fluid cell)", gt=0.0)
+    heat_release_rate: float = _f(1000.0, "W", "heat released when all the injected fuel burns; the fuel "
+                                  "mass rate is heat_release_rate / fluid.heat_of_combustion", gt=0.0)
+    start: float = _f(0.0, "s", "time the fuel starts to flow (on for the substeps that begin in [start, end))",
+                      ge=0.0)
+    end: Optional[float] = _f(None, "s", "time the fuel stops (null: never)", ge=0.0)
+    fuel_temperature: Optional[float] = _f(None, "K", "temperature of the injected fuel gas, mixed into each "
+                                           "cell by mass (null: domain.ambient_temperature)", gt=0.0)
+    pilot: Optional[float] = _f(None, "s", "how long after start the pilot holds the burner's cells (those at least "
+                                "about half covered) at least at pilot_temperature (0: no pilot; null: while "
+                                "the fuel flows)", ge=0.0)
+    pilot_temperature: Optional[float] = _f(None, "K", "the pilot's temperature, above fluid.ignition_temperature "
+                                            "(null: fluid.ignition_temperature + 100 K)", gt=0.0)
+
+    def __post_init__(self):
+        if self.shape == "disc":
+            if self.diameter is None:
+                raise ValueError("a disc burner needs a diameter [m]")
+            if self.size is not None:
+                raise ValueError("size is for box burners; a disc burner takes diameter (and thickness)")
+        else:
+            if self.size is None:
+                raise ValueError("a box burner needs its size (edge lengths [m])")
+            if self.diameter is not None or self.thickness is not None:
+                key = "diameter" if self.diameter is not None else "thickness"
+                raise ValueError(f"{key} is for disc burners; a box burner takes size")
+        if self.end is not None and self.end < self.start:
+            raise ValueError(f"end ({self.end}) is before start ({self.start})")
+
+    def extent(self):
+        """The disc's diameter or the box's edge lengths [m]."""
+        return self.diameter if self.shape == "disc" else self.size
+
+    def flowing(self, t: float) -> bool:
+        """Whether fuel flows in the substep that begins at time ``t`` [s]."""
+        return self.start <= t and (self.end is None or t < self.end)
+
+    def piloted(self, t: float) -> bool:
+        """Whether the pilot holds the burner's cells in the substep that begins at ``t`` [s]."""
+        return self.flowing(t) and (self.pilot is None or t < self.start + self.pilot)
+
+
+@dataclass
 class OutputConfig:
     """What each frame writes."""
 
@@ -176,6 +255,7 @@ class Scene:
     ffd: FFDParams = field(default_factory=FFDParams, metadata={"unit": "", "doc": "defaults for every solid's ffd"})
     solids: dict[str, SolidConfig] = _f({}, "", "the burning solids, keyed by name")
     ignition: dict[str, IgnitionConfig] = _f({}, "", "hot regions, keyed by name")
+    burner: dict[str, BurnerConfig] = _f({}, "", "gas burners, keyed by name")
     output: OutputConfig = field(default_factory=OutputConfig, metadata={"unit": "", "doc": ""})
 
     # not part of the file: where the scene came from
@@ -283,6 +363,43 @@ def _check_scene(scene: Scene, text, source):
             path = ("ignition", name, "center")
             raise SceneError(f"the hot region {lo} .. {hi} lies outside the domain {list(dlo)} .. {dhi}",
                              path=path, source=source, line=locate(text, path))
+    for name, b in scene.burner.items():
+        _check_burner(scene, name, b, text, source)
+
+
+def _check_burner(scene: Scene, name: str, b: BurnerConfig, text, source):
+    """A burner lies inside the domain, a disc has a gravity to lie across, the pilot lights."""
+    def error(msg, key):
+        path = ("burner", name, key)
+        return SceneError(msg, path=path, source=source, line=locate(text, path))
+
+    d, fl = scene.domain, scene.fluid
+    if not fl.heat_of_combustion > 0.0:
+        raise error("a burner's fuel rate is heat_release_rate / fluid.heat_of_combustion, which is 0 here",
+                    "heat_release_rate")
+    if b.pilot_temperature is not None and not b.pilot_temperature > fl.ignition_temperature:
+        raise error(f"{b.pilot_temperature} K does not light the fuel: it must exceed fluid.ignition_temperature "
+                    f"= {fl.ignition_temperature} K", "pilot_temperature")
+    g = math.sqrt(sum(c * c for c in d.gravity))
+    if b.shape == "disc" and g == 0.0:
+        raise error("a disc burner lies perpendicular to gravity, and domain.gravity is zero (use a box)", "shape")
+    # the region's bounding box (as fluid.sources.burner_bounds computes it) inside the domain
+    c = b.center
+    if b.shape == "box":
+        lo = [ci - s / 2 for ci, s in zip(c, b.size)]
+        hi = [ci + s / 2 for ci, s in zip(c, b.size)]
+    else:
+        up = [-x / g for x in d.gravity]
+        h = d.cell_size() if b.thickness is None else b.thickness
+        reach = [b.diameter / 2 * math.sqrt(max(1.0 - u * u, 0.0)) for u in up]
+        lo = [min(ci, ci + h * u) - r for ci, u, r in zip(c, up, reach)]
+        hi = [max(ci, ci + h * u) + r for ci, u, r in zip(c, up, reach)]
+    dlo = list(d.origin)
+    dhi = [o + n * d.cell_size() for o, n in zip(d.origin, d.grid_shape())]  # the grid's cells
+    tol = 1e-9 * max(d.cell_size(), 1.0)
+    if any(l < a - tol or h > e + tol for l, h, a, e in zip(lo, hi, dlo, dhi)):
+        raise error(f"the burner's region {[round(x, 9) for x in lo]} .. {[round(x, 9) for x in hi]} [m] reaches "
+                    f"outside the domain {dlo} .. {dhi}", "center")
 
 
 def load_scene(path: str, overrides=()) -> Scene:

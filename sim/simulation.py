@@ -12,14 +12,14 @@ fastest air speed (one host read), then every substep runs without host reads.
 On CUDA (or with ``capture=True``, also on the CPU) the coupled substep is captured once per
 distinct dt as a graph (``wp.ScopedCapture``) and replayed (``wp.capture_launch``). What depends on
 the host stays outside the graph and runs before each replay: the ignition windows (kernel launches
-decided on the host clock), the scripted poses (host -> device copies; fixed and held poses are
+decided on the host clock) and the burners' gates (host -> device copies when a window opens or
+closes; the burners' injection is a stage inside the graph), the scripted poses (host -> device copies; fixed and held poses are
 uploaded once) and the level-set reinitialisation schedule of each solid (``SolidBody.
 plan_reinitialize``: device flags that the graph tests with ``wp.capture_if``, so it reinitialises
 exactly where a direct step would). Captured and direct substeps give the same fields.
 """
 from __future__ import annotations
 
-import math
 import time as _time
 
 import numpy as np
@@ -73,6 +73,9 @@ class Simulation:
                               boundary=d.boundary.as_dict())
         self.fluid = FluidSolver(self.grid, scene.fluid, gravity=tuple(d.gravity),
                                  ambient_temperature=d.ambient_temperature, device=self.device)
+        self.burners = {name: self.fluid.burner(b.shape, b.center, b.extent(), b.heat_release_rate, b.thickness,
+                                                b.fuel_temperature, b.pilot_temperature)
+                        for name, b in scene.burner.items()}  # name -> fluid.sources.Burner
         self.bodies = {}
         self.coupler = None
         if scene.solids:
@@ -90,6 +93,9 @@ class Simulation:
         self.time = 0.0
         self.frame = 0
         self.substeps_total = 0
+        self.substeps_wanted = 0
+        """Substeps that ``time.cfl`` and ``time.max_dt`` asked for in the last frame; above the
+        frame's count when ``time.max_substeps`` bound it (the frame record's ``substeps_limited``)."""
 
     def _body(self, SolidBody, cfg, d):
         """The solid of one ``[solids.NAME]`` table, its mesh path resolved against the scene file."""
@@ -99,13 +105,14 @@ class Simulation:
 
     # -- stepping ---------------------------------------------------------------------------------
     def substep_count(self) -> int:
-        """Substeps for the next frame from the CFL condition, clamped to the scene's bounds."""
-        t = self.scene.time
+        """Substeps for the next frame from the CFL condition and ``time.max_dt``, clamped to the
+        scene's bounds (``TimeConfig.substeps``)."""
         umax = self.fluid.max_speed()
         if self.coupler is not None:
             umax = max(umax, self.coupler.max_solid_speed(self.time))
-        n = math.ceil(self.scene.frame_dt * umax / (t.cfl * self.grid.dx)) if umax > 0 else 1
-        return int(min(max(n, t.min_substeps), t.max_substeps))
+        t = self.scene.time
+        self.substeps_wanted = t.wanted_substeps(self.scene.frame_dt, umax, self.grid.dx)
+        return int(min(max(self.substeps_wanted, t.min_substeps), t.max_substeps))
 
     def substep(self, dt: float) -> None:
         """One substep: ignition, solid -> fluid, fluid step, fluid -> solid, solid step, FFD.
@@ -149,6 +156,8 @@ class Simulation:
         out = []
         if self.coupler is not None:
             out.append(("geometry", lambda: self.coupler.pre_fluid(dt, t, upload_pose=upload_pose)))
+        if self.burners:  # fuel in at a constant rate; ``_ignite`` opens and closes the gates
+            out.append(("burners", lambda: [b.inject(dt) for b in self.burners.values()]))
         out += self.fluid.stages(dt)
         if self.coupler is not None:
             out += self.coupler.post_fluid_stages(dt, t)
@@ -163,6 +172,8 @@ class Simulation:
                 self.fluid.apply_hot_region(lo, hi, ig.temperature)
                 if ig.solid_temperature is not None and self.coupler is not None:
                     self.coupler.apply_hot_region(lo, hi, ig.solid_temperature)
+        for name, b in self.scene.burner.items():  # the burners' windows (the gates of their stage)
+            self.burners[name].switch(b.flowing(t), b.piloted(t))
 
     def _prepare_replay(self, dt: float, t: float) -> None:
         """Host -> device only, outside the graph: scripted poses, reinitialisation flags."""
@@ -212,7 +223,7 @@ class Simulation:
         self.substeps_total += n
         wp.synchronize_device(self.device)
         record = {"index": self.frame, "time": self.time, "substeps": n,
-                  "wall_s": _time.perf_counter() - start}
+                  "substeps_limited": self.substeps_wanted > n, "wall_s": _time.perf_counter() - start}
         record.update(self.stats())
         return record
 

@@ -16,11 +16,25 @@ from . import kernels as K
 from .lattice import Lattice
 from .mapping import FaceMap
 from .params import ANCHORS, FFDParams
+from .tetmap import MIN_VOLUME_RATIO, tetrahedralize
 
 _ANCHORS = {name: i for i, name in enumerate(ANCHORS)}  # the kernels' anchor codes
 
-#: A stick cell's inner side edge keeps at least this fraction of its rest length.
+#: A stick cell's inner side edge keeps at least this fraction of its rest length; no edge of a
+#: stick or sheet lattice's tets gets shorter than this fraction of its rest length either (the
+#: limiter, docs/ffd.md "Keeping the lattice valid").
 MIN_INNER_EDGE = 0.2
+#: The limiter's soft projections aim this much inside the hard bounds: tets at a volume ratio
+#: below SOFT_VOLUME_RATIO and edges below (1 + SOFT_EDGE_MARGIN) x their bound are pushed out.
+SOFT_VOLUME_RATIO = 2.0 * MIN_VOLUME_RATIO
+SOFT_EDGE_MARGIN = 0.02
+#: Passes of the step limit: this many halvings of a failing vertex's step, then this many
+#: passes that cut a failing vertex's step to 0 (back to its previous, valid place).
+STEP_HALVINGS = 4
+STEP_RESETS = 4
+#: The soft projection of the tets runs in the last this many spring iterations of an update (a
+#: sheet gets at least this many: alone after its relaxation when relax_iterations is smaller).
+LIMIT_ITERATIONS = 8
 
 
 def stick_geometric_angle_limit(seg_len: float, width_a: float, width_b: float) -> float:
@@ -35,6 +49,135 @@ def stick_geometric_angle_limit(seg_len: float, width_a: float, width_b: float) 
     return 2.0 * (math.acos(MIN_INNER_EDGE / math.sqrt(1.0 + r * r)) - math.atan(r))
 
 
+class LatticeLimiter:
+    """Keeps a deformed lattice valid: every tet's signed volume ratio (deformed / rest) above
+    MIN_VOLUME_RATIO and every tet edge at least ``min_edge_ratio`` of its rest length
+    (docs/ffd.md, "Keeping the lattice valid"). All kernels, no host reads.
+
+    ``begin()`` keeps the lattice (and the deformer's ``state`` arrays) as they are before an
+    update: valid, the previous update's result or the rest lattice. ``project(x, corr, cnt)``
+    adds the soft projections to a spring iteration's accumulators: tets below
+    SOFT_VOLUME_RATIO are pushed back along their volume gradient, springs below
+    (1 + SOFT_EDGE_MARGIN) ``min_edge_ratio`` of their initial length are lengthened; nothing is
+    added where no bound is near. ``relax(n)`` runs n such iterations alone. ``apply()`` is the
+    guarantee, in one of two modes:
+
+    * ``state`` None (a lattice warm-started from its last shape, the box): each vertex's step
+      from the kept lattice is limited; where a tet would break a bound, the steps of its
+      vertices are halved (STEP_HALVINGS passes) and then undone (STEP_RESETS passes);
+    * ``state`` given (a lattice rebuilt from that state alone, stick and sheet): when any tet
+      breaks a bound the whole update is undone, state and lattice, so the lattice stays the
+      function of the state that docs/ffd.md describes, stopped at its last valid shape.
+
+    Where no tet breaks a bound the lattice is left bit for bit as the deformer built it.
+
+    Args:
+        lattice: the proxy lattice (``deformed`` is limited in place).
+        min_edge_ratio: hard lower bound of a tet edge / its rest length [1] (0: none).
+        springs: the deformer's spring network for the soft edge projection (None: none).
+        state: name -> the deformer's state arrays, undone with the lattice (None: step mode).
+
+    Attributes:
+        x_old (wp.array): the lattice before the update [m], shape (V,), vec3.
+        step (wp.array): each vertex's fraction of its step kept by the last ``apply`` [1].
+        limited (wp.array): vertex steps cut since the last ``read_limited()``, shape (1,), int32.
+    """
+
+    def __init__(self, lattice: Lattice, min_edge_ratio: float, springs=None, state=None):
+        self.lattice = lattice
+        self.device = dev = lattice.device
+        self.min_edge_ratio = float(min_edge_ratio)
+        self.springs = springs
+        tets = tetrahedralize(lattice)
+        self.tet_count = len(tets)
+        self.tets = wp.array(tets, dtype=wp.int32, device=dev)
+        # vertex -> its tets (CSR), for the per-vertex passes
+        owner = np.repeat(np.arange(len(tets), dtype=np.int32), 4)
+        vert = tets.reshape(-1)
+        order = np.argsort(vert, kind="stable")
+        start = np.zeros(lattice.vertex_count + 1, dtype=np.int32)
+        np.add.at(start, vert + 1, 1)
+        self.adj_start = wp.array(np.cumsum(start).astype(np.int32), dtype=wp.int32, device=dev)
+        self.adj_tets = wp.array(owner[order], dtype=wp.int32, device=dev)
+        self.x_old = wp.clone(lattice.deformed)
+        self.step = wp.ones(lattice.vertex_count, dtype=float, device=dev)
+        self._step_b = wp.ones(lattice.vertex_count, dtype=float, device=dev)
+        self.limited = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.bad = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.state = dict(state) if state is not None else None
+        self.state_old = ({k: wp.clone(v) for k, v in self.state.items()}
+                          if self.state is not None else None)
+        if springs is None:
+            self._corr = wp.zeros(lattice.vertex_count, dtype=wp.vec3, device=dev)
+            self._cnt = wp.zeros(lattice.vertex_count, dtype=float, device=dev)
+        else:
+            self._corr, self._cnt = springs.corr, springs.cnt
+
+    def begin(self):
+        """Keep the lattice (and the state) before the update: its last valid shape."""
+        wp.copy(self.x_old, self.lattice.deformed)
+        if self.state is not None:
+            for k, v in self.state.items():
+                wp.copy(self.state_old[k], v)
+
+    @property
+    def soft_edge_ratio(self) -> float:
+        """The soft projection's edge target: (1 + SOFT_EDGE_MARGIN) min_edge_ratio [1]."""
+        return self.min_edge_ratio * (1.0 + SOFT_EDGE_MARGIN)
+
+    def project(self, x, corr, cnt, springs=True):
+        """Soft projections of one spring iteration into its accumulators (corr [m], cnt); the
+        springs' edge bound too unless ``springs`` is False (done by ``spring_project_limited``)."""
+        wp.launch(K.tet_volume_project, self.tet_count,
+                  [self.tets, self.lattice.rest, x, float(SOFT_VOLUME_RATIO), corr, cnt],
+                  device=self.device)
+        if springs and self.springs is not None and self.min_edge_ratio > 0.0:
+            s = self.springs
+            wp.launch(K.spring_min_project, s.count,
+                      [x, s.pairs, s.rest0, self.soft_edge_ratio, corr, cnt], device=self.device)
+
+    def relax(self, iterations: int):
+        """``iterations`` Jacobi iterations of the soft projections alone on the lattice."""
+        x = self.lattice.deformed
+        for _ in range(iterations):
+            self.project(x, self._corr, self._cnt)
+            wp.launch(K.spring_apply, len(x), [x, self._corr, self._cnt, 1.0], device=self.device)
+
+    def apply(self):
+        """Limit the update so that no tet breaks a bound (see the class)."""
+        lat, dev = self.lattice, self.device
+        self.step.fill_(1.0)
+        if self.state is not None:
+            self.bad.zero_()
+            wp.launch(K.step_limit_check, self.tet_count,
+                      [self.tets, lat.rest, self.x_old, lat.deformed, self.step,
+                       float(MIN_VOLUME_RATIO), self.min_edge_ratio, self.bad], device=dev)
+            wp.launch(K.undo, lat.vertex_count, [self.bad, self.x_old, lat.deformed],
+                      device=dev)
+            for k, v in self.state.items():
+                wp.launch(K.undo, len(v), [self.bad, self.state_old[k], v], device=dev)
+            wp.launch(K.count_undone, 1, [self.bad, lat.vertex_count, self.limited], device=dev)
+            return
+        a, b = self.step, self._step_b
+        for p in range(STEP_HALVINGS + STEP_RESETS):
+            wp.launch(K.step_limit_pass, lat.vertex_count,
+                      [self.tets, lat.rest, self.x_old, lat.deformed, self.adj_start,
+                       self.adj_tets, a, float(MIN_VOLUME_RATIO), self.min_edge_ratio,
+                       int(p >= STEP_HALVINGS), b], device=dev)
+            a, b = b, a
+        if a is not self.step:
+            wp.copy(self.step, a)
+        wp.launch(K.step_limit_apply, lat.vertex_count, [self.x_old, lat.deformed, self.step,
+                                                         self.limited], device=dev)
+
+    def read_limited(self, reset: bool = True) -> int:
+        """Host read: vertex steps cut (or undone) since the previous call."""
+        n = int(self.limited.numpy()[0])
+        if reset:
+            self.limited.zero_()
+        return n
+
+
 class StickDeformer:
     """Bending of a 1x1xN stick lattice, paper eq. 1-3 and fig. 5.
 
@@ -42,7 +185,8 @@ class StickDeformer:
     d(theta)/dt = alpha (T_i - T_j) + beta (P_i - P_j) when all four values pass the thresholds,
     saturated at ``max_rotation_rate``, theta clamped to the segment's angle limit. The segment
     bends toward the face with the larger value (the side that contracts more). The lattice is
-    rebuilt from the angles as a chain of rigid segment rotations about the segment centres.
+    rebuilt from the angles as a chain of rigid segment rotations about the segment centres; the
+    angle limit keeps it valid, and the ``limiter`` (``LatticeLimiter``) guarantees it.
 
     Args:
         lattice: a "stick" lattice.
@@ -76,6 +220,10 @@ class StickDeformer:
         self.theta = wp.zeros(self.seg_count, dtype=wp.vec2, device=self.device)
         self.station_rot = wp.zeros(self.seg_count + 1, dtype=wp.mat33, device=self.device)
         self.station_pos = wp.zeros(self.seg_count + 1, dtype=wp.vec3, device=self.device)
+        # the angle limit keeps the tets valid already; the limiter is the guarantee (with a
+        # little slack below MIN_INNER_EDGE for the round-off of a segment at its limit)
+        self.limiter = LatticeLimiter(lattice, MIN_INNER_EDGE * (1.0 - 1.0e-3),
+                                      state=self.state_arrays())
 
     def state_arrays(self) -> dict:
         """The arrays that carry this deformer from one update to the next (checkpointed): the
@@ -88,16 +236,18 @@ class StickDeformer:
         self.lattice.reset()
 
     def update(self, dt: float):
-        """Integrates the bend rates over dt [s] and rebuilds the deformed lattice."""
+        """Integrates the bend rates over dt [s], rebuilds the deformed lattice and limits it."""
         p, lat = self.params, self.lattice
         if not p.enabled:
             return
+        self.limiter.begin()
         wp.launch(K.stick_rate, self.seg_count,
                   [self.faces.face_temperature, self.faces.face_pyrolysis, lat.long_axis,
                    float(p.alpha), float(p.beta), float(p.temperature_threshold),
                    float(p.pyrolysis_threshold), float(p.max_rotation_rate),
                    float(self.max_angle), float(dt), self.theta], device=self.device)
         self.rebuild()
+        self.limiter.apply()
 
     def rebuild(self):
         """Deformed vertices from the accumulated angles alone."""
@@ -136,12 +286,27 @@ class _Springs:
         self.cnt = wp.zeros(lattice.vertex_count, dtype=float, device=dev)
         self.residual = wp.zeros(2, dtype=float, device=dev)
 
-    def iterate(self, x, iterations, stretch_only, max_stretch, rest_len=None, omega=1.0):
+    def iterate(self, x, iterations, stretch_only, max_stretch, rest_len=None, omega=1.0,
+                limiter=None):
+        """Jacobi iterations of the springs; a ``LatticeLimiter`` adds its soft projections."""
         rest_len = self.rest_len if rest_len is None else rest_len
-        for _ in range(iterations):
-            wp.launch(K.spring_project, self.count,
-                      [x, self.pairs, rest_len, int(stretch_only), float(max_stretch), self.corr,
-                       self.cnt], device=x.device)
+        for it in range(iterations):
+            # a limiter's soft projections: its springs' edge bound in every iteration (in the
+            # same launch as the springs' own projection), its tets in the last LIMIT_ITERATIONS
+            tets = limiter is not None and it >= iterations - LIMIT_ITERATIONS
+            if limiter is not None and limiter.springs is self and limiter.min_edge_ratio > 0.0:
+                wp.launch(K.spring_project_limited, self.count,
+                          [x, self.pairs, rest_len, int(stretch_only), float(max_stretch),
+                           self.rest0, limiter.soft_edge_ratio, self.corr, self.cnt],
+                          device=x.device)
+                if tets:
+                    limiter.project(x, self.corr, self.cnt, springs=False)
+            else:
+                wp.launch(K.spring_project, self.count,
+                          [x, self.pairs, rest_len, int(stretch_only), float(max_stretch),
+                           self.corr, self.cnt], device=x.device)
+                if tets:
+                    limiter.project(x, self.corr, self.cnt)
             wp.launch(K.spring_apply, len(x), [x, self.corr, self.cnt, float(omega)],
                       device=x.device)
 
@@ -158,7 +323,9 @@ class SheetDeformer:
     Per cell i the fold amount D_i [rad] integrates eq. 3 over time from its top (+n) and bottom
     (-n) faces. The lattice is rebuilt from the rest lattice and all D_i by eq. 4 (see
     kernels.sheet_displace for the directions), then ``relax_iterations`` Jacobi iterations pull
-    springs stretched beyond (1 + max_stretch) of their initial length back to that length.
+    springs stretched beyond (1 + max_stretch) of their initial length back to that length; the
+    ``limiter`` keeps every tet's volume ratio > MIN_VOLUME_RATIO and every tet edge >=
+    MIN_INNER_EDGE of its rest length.
 
     Args:
         lattice: a "sheet" lattice.
@@ -176,6 +343,8 @@ class SheetDeformer:
         self.device = lattice.device
         self.amount = wp.zeros(lattice.cell_count, dtype=float, device=self.device)
         self.springs = _Springs(lattice)
+        self.limiter = LatticeLimiter(lattice, MIN_INNER_EDGE, springs=self.springs,
+                                      state=self.state_arrays())
 
     def state_arrays(self) -> dict:
         """The arrays that carry this deformer from one update to the next (checkpointed): the
@@ -188,10 +357,11 @@ class SheetDeformer:
         self.lattice.reset()
 
     def update(self, dt: float):
-        """Integrates the fold rates over dt [s] and rebuilds and relaxes the lattice."""
+        """Integrates the fold rates over dt [s], rebuilds, relaxes and limits the lattice."""
         p = self.params
         if not p.enabled:
             return
+        self.limiter.begin()
         wp.launch(K.sheet_rate, self.lattice.cell_count,
                   [self.faces.face_temperature, self.faces.face_pyrolysis,
                    self.lattice.normal_axis, float(p.alpha), float(p.beta),
@@ -199,9 +369,11 @@ class SheetDeformer:
                    float(p.max_rotation_rate), float(p.max_cell_angle), float(dt), self.amount],
                   device=self.device)
         self.rebuild()
+        self.limiter.apply()
 
     def rebuild(self, relax_iterations=None):
-        """Deformed vertices from the accumulated fold amounts alone (eq. 4), then relaxation."""
+        """Deformed vertices from the accumulated fold amounts alone (eq. 4), then relaxation
+        (with the limiter's soft projections; the step limit is ``update``'s)."""
         p, lat = self.params, self.lattice
         it = p.relax_iterations if relax_iterations is None else relax_iterations
         nx, ny, _ = lat.dims
@@ -210,7 +382,8 @@ class SheetDeformer:
                    wp.vec3(*lat.lo.tolist()), wp.vec3(*lat.cell_size.tolist()),
                    float(p.fold_gain), float(p.pull_gain), float(p.falloff_cells), lat.deformed],
                   device=self.device)
-        self.springs.iterate(lat.deformed, it, True, p.max_stretch)
+        self.springs.iterate(lat.deformed, it, True, p.max_stretch, limiter=self.limiter)
+        self.limiter.relax(max(0, LIMIT_ITERATIONS - it))
 
     def stats(self) -> dict:
         """Host read: largest edge stretch |l|/l0 - 1 and largest |D_i| [rad]."""
@@ -228,7 +401,9 @@ class SpringDeformer:
     + beta P above both thresholds, capped at ``max_contraction``; each vertex takes the largest
     strain of its faces, each spring (edges and diagonals) the mean of its two ends,
     rest_len = L0 (1 - eps). ``box_iterations`` Jacobi projections per update, warm-started from
-    the previous shape, relax the lattice toward the equilibrium of those rest lengths.
+    the previous shape, relax the lattice toward the equilibrium of those rest lengths; the
+    ``limiter`` keeps every tet edge >= (1 - max_contraction) of its rest length and every tet's
+    volume ratio > MIN_VOLUME_RATIO (the equilibrium alone compresses springs beyond their cap).
 
     Args:
         lattice: any lattice (normally "box").
@@ -247,6 +422,9 @@ class SpringDeformer:
         self.strain = wp.zeros(lattice.cell_count * 6, dtype=float, device=self.device)
         self.vertex_strain = wp.zeros(lattice.vertex_count, dtype=float, device=self.device)
         self.springs = _Springs(lattice)
+        # max_contraction holds for the lattice itself, not only for the springs' rest lengths
+        self.limiter = LatticeLimiter(lattice, 1.0 - float(params.max_contraction),
+                                      springs=self.springs)
 
     def state_arrays(self) -> dict:
         """The arrays that carry this deformer from one update to the next (checkpointed): the
@@ -262,10 +440,11 @@ class SpringDeformer:
         self.lattice.reset()
 
     def update(self, dt: float, iterations=None):
-        """Integrates the contraction over dt [s], then relaxes toward equilibrium."""
+        """Integrates the contraction over dt [s], relaxes toward equilibrium and limits."""
         p, lat = self.params, self.lattice
         if not p.enabled:
             return
+        self.limiter.begin()
         wp.launch(K.box_strain_rate, len(self.strain),
                   [self.faces.face_temperature, self.faces.face_pyrolysis, float(p.alpha),
                    float(p.beta), float(p.temperature_threshold), float(p.pyrolysis_threshold),
@@ -279,7 +458,8 @@ class SpringDeformer:
                   [s.pairs, s.rest0, self.vertex_strain, float(p.max_contraction), s.rest_len],
                   device=self.device)
         s.iterate(lat.deformed, p.box_iterations if iterations is None else iterations, False,
-                  0.0)
+                  0.0, limiter=self.limiter)
+        self.limiter.apply()
 
     def stats(self) -> dict:
         """Host read: equilibrium residual max |l/rest_len - 1| and largest face strain."""
@@ -340,3 +520,13 @@ class FFDProxy:
     def stats(self) -> dict:
         """Host read, once per frame: the deformer's statistics."""
         return self.deformer.stats()
+
+    def quality_stats(self) -> dict:
+        """Host read, once per frame: the worst device check of the lattice since the previous
+        call (``TetMap.quality_stats``: ``min_volume_ratio``, ``inverted_tets``,
+        ``min_edge_ratio``), ``tets`` (their number) and ``limited_vertices`` (vertex steps
+        the limiter cut in that time)."""
+        out = self.tetmap.quality_stats()
+        out["tets"] = self.tetmap.tet_count
+        out["limited_vertices"] = self.deformer.limiter.read_limited()
+        return out

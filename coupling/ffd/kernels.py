@@ -4,6 +4,8 @@ One Warp module: mapping (solid surface cells -> proxy faces), stick eq. 1-3, sh
 spring projection (sheet relaxation, box lattice). Sizes are kernel arguments. Face slots are
 ``cell * 6 + face`` with faces ordered (+x, -x, +y, -y, +z, -z) of the local axes.
 """
+from typing import Any
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})
@@ -475,3 +477,219 @@ def box_rest_lengths(pairs: wp.array2d(dtype=wp.int32), rest0: wp.array(dtype=fl
     s = wp.tid()
     e = 0.5 * (vstrain[pairs[s, 0]] + vstrain[pairs[s, 1]])
     rest_len[s] = rest0[s] * (1.0 - wp.min(cap, e))
+
+
+# ---------------------------------------------------------------------------------------------
+# Keeping the lattice valid (docs/ffd.md): soft projections inside the spring iterations and a
+# per-vertex step limit after them
+# ---------------------------------------------------------------------------------------------
+
+
+@wp.func
+def tet_det6(a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3):
+    """6 x the signed volume [m^3] of the tet (a, b, c, d)."""
+    return wp.determinant(wp.matrix_from_cols(b - a, c - a, d - a))
+
+
+@wp.kernel
+def spring_min_project(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=wp.int32),
+                       rest0: wp.array(dtype=float), min_ratio: float,
+                       corr: wp.array(dtype=wp.vec3), cnt: wp.array(dtype=float)):
+    """Each spring shorter than min_ratio of its initial length rest0 [m]: half the shortfall
+    from each end, accumulated per vertex (applied by spring_apply); longer springs add nothing."""
+    s = wp.tid()
+    i = pairs[s, 0]
+    j = pairs[s, 1]
+    d = x[j] - x[i]
+    l = wp.length(d)
+    target = rest0[s] * min_ratio
+    if l >= target or l < 1.0e-20:
+        return
+    delta = d * (0.5 * (l - target) / l)
+    wp.atomic_add(corr, i, delta)
+    wp.atomic_sub(corr, j, delta)
+    wp.atomic_add(cnt, i, 1.0)
+    wp.atomic_add(cnt, j, 1.0)
+
+
+@wp.kernel
+def spring_project_limited(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=wp.int32),
+                           rest_len: wp.array(dtype=float), stretch_only: int,
+                           max_stretch: float, rest0: wp.array(dtype=float), min_ratio: float,
+                           corr: wp.array(dtype=wp.vec3), cnt: wp.array(dtype=float)):
+    """``spring_project`` and ``spring_min_project`` in one launch: each spring's correction
+    toward its target, then, when it is shorter than min_ratio of its initial length rest0 [m],
+    the correction that lengthens it to that (the same arithmetic as the two kernels)."""
+    s = wp.tid()
+    i = pairs[s, 0]
+    j = pairs[s, 1]
+    d = x[j] - x[i]
+    l = wp.length(d)
+    if l < 1.0e-20:
+        return
+    target = rest_len[s]
+    project = 1
+    if stretch_only != 0:
+        target = rest_len[s] * (1.0 + max_stretch)
+        if l <= target:
+            project = 0
+    if project != 0:
+        delta = d * (0.5 * (l - target) / l)
+        wp.atomic_add(corr, i, delta)
+        wp.atomic_sub(corr, j, delta)
+        wp.atomic_add(cnt, i, 1.0)
+        wp.atomic_add(cnt, j, 1.0)
+    low = rest0[s] * min_ratio
+    if l < low:
+        delta = d * (0.5 * (l - low) / l)
+        wp.atomic_add(corr, i, delta)
+        wp.atomic_sub(corr, j, delta)
+        wp.atomic_add(cnt, i, 1.0)
+        wp.atomic_add(cnt, j, 1.0)
+
+
+@wp.kernel
+def tet_volume_project(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                       x: wp.array(dtype=wp.vec3), min_ratio: float,
+                       corr: wp.array(dtype=wp.vec3), cnt: wp.array(dtype=float)):
+    """Each tet whose signed volume ratio (deformed / rest) is below min_ratio: the linearised
+    position-based projection of its volume onto min_ratio x rest volume (every vertex moves
+    along the volume's gradient, an inverted tet is turned back), accumulated per vertex; tets
+    above add nothing."""
+    t = wp.tid()
+    i0 = tet_v[t, 0]
+    i1 = tet_v[t, 1]
+    i2 = tet_v[t, 2]
+    i3 = tet_v[t, 3]
+    a = x[i0]
+    b = x[i1]
+    c = x[i2]
+    d = x[i3]
+    target = min_ratio * tet_det6(rest[i0], rest[i1], rest[i2], rest[i3])
+    det = tet_det6(a, b, c, d)
+    if det >= target:
+        return
+    g1 = wp.cross(c - a, d - a)
+    g2 = wp.cross(d - a, b - a)
+    g3 = wp.cross(b - a, c - a)
+    g0 = -(g1 + g2 + g3)
+    w = wp.dot(g0, g0) + wp.dot(g1, g1) + wp.dot(g2, g2) + wp.dot(g3, g3)
+    if w < 1.0e-30:
+        return
+    lam = (target - det) / w
+    wp.atomic_add(corr, i0, g0 * lam)
+    wp.atomic_add(corr, i1, g1 * lam)
+    wp.atomic_add(corr, i2, g2 * lam)
+    wp.atomic_add(corr, i3, g3 * lam)
+    wp.atomic_add(cnt, i0, 1.0)
+    wp.atomic_add(cnt, i1, 1.0)
+    wp.atomic_add(cnt, i2, 1.0)
+    wp.atomic_add(cnt, i3, 1.0)
+
+
+@wp.func
+def step_point(x_old: wp.vec3, x_new: wp.vec3, s: float):
+    """The fraction s of the step from x_old to x_new; exactly x_new for s >= 1."""
+    if s >= 1.0:
+        return x_new
+    return x_old + (x_new - x_old) * s
+
+
+@wp.func
+def limited_tet_ok(t: int, tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                   x_old: wp.array(dtype=wp.vec3), x_new: wp.array(dtype=wp.vec3),
+                   s: wp.array(dtype=float), min_ratio: float, min_edge: float):
+    """True when tet t, its vertices moved by their step fractions s, has a signed volume ratio
+    > min_ratio and every edge >= min_edge of its rest length (min_edge 0: no edge bound)."""
+    i0 = tet_v[t, 0]
+    i1 = tet_v[t, 1]
+    i2 = tet_v[t, 2]
+    i3 = tet_v[t, 3]
+    a = step_point(x_old[i0], x_new[i0], s[i0])
+    b = step_point(x_old[i1], x_new[i1], s[i1])
+    c = step_point(x_old[i2], x_new[i2], s[i2])
+    d = step_point(x_old[i3], x_new[i3], s[i3])
+    ra = rest[i0]
+    rb = rest[i1]
+    rc = rest[i2]
+    rd = rest[i3]
+    r = tet_det6(a, b, c, d) / tet_det6(ra, rb, rc, rd)
+    if not (r > min_ratio):
+        return False
+    if min_edge > 0.0:
+        e = wp.length(b - a) / wp.length(rb - ra)
+        e = wp.min(e, wp.length(c - a) / wp.length(rc - ra))
+        e = wp.min(e, wp.length(d - a) / wp.length(rd - ra))
+        e = wp.min(e, wp.length(c - b) / wp.length(rc - rb))
+        e = wp.min(e, wp.length(d - b) / wp.length(rd - rb))
+        e = wp.min(e, wp.length(d - c) / wp.length(rd - rc))
+        if not (e >= min_edge):
+            return False
+    return True
+
+
+@wp.kernel
+def step_limit_pass(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                    x_old: wp.array(dtype=wp.vec3), x_new: wp.array(dtype=wp.vec3),
+                    adj_start: wp.array(dtype=wp.int32), adj_tets: wp.array(dtype=wp.int32),
+                    s_in: wp.array(dtype=float), min_ratio: float, min_edge: float, final: int,
+                    s_out: wp.array(dtype=float)):
+    """One pass of the step limit, per vertex: when any of its tets (adj_tets[adj_start[v] ..
+    adj_start[v + 1]]) fails ``limited_tet_ok`` at the fractions s_in, the vertex's fraction
+    becomes half the smallest fraction of a failing tet's vertices (0 when ``final``); else it
+    keeps s_in. Reads s_in only, writes s_out: deterministic, no atomics."""
+    v = wp.tid()
+    s = s_in[v]
+    lo = s
+    bad = int(0)
+    for q in range(adj_start[v], adj_start[v + 1]):
+        t = adj_tets[q]
+        if not limited_tet_ok(t, tet_v, rest, x_old, x_new, s_in, min_ratio, min_edge):
+            bad = 1
+            for m in range(4):
+                lo = wp.min(lo, s_in[tet_v[t, m]])
+    if bad != 0:
+        if final != 0:
+            s = 0.0
+        else:
+            s = 0.5 * lo
+    s_out[v] = s
+
+
+@wp.kernel
+def step_limit_apply(x_old: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                     s: wp.array(dtype=float), limited: wp.array(dtype=wp.int32)):
+    """x = x_old + s (x - x_old) where the step was cut (s < 1), counted in limited[0]; the
+    other vertices keep x bit for bit."""
+    v = wp.tid()
+    if s[v] < 1.0:
+        x[v] = step_point(x_old[v], x[v], s[v])
+        wp.atomic_add(limited, 0, 1)
+
+
+@wp.kernel
+def step_limit_check(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                     x_old: wp.array(dtype=wp.vec3), x_new: wp.array(dtype=wp.vec3),
+                     s: wp.array(dtype=float), min_ratio: float, min_edge: float,
+                     bad: wp.array(dtype=wp.int32)):
+    """bad[0] = 1 when any tet fails ``limited_tet_ok`` at the step fractions s."""
+    t = wp.tid()
+    if not limited_tet_ok(t, tet_v, rest, x_old, x_new, s, min_ratio, min_edge):
+        bad[0] = 1
+
+
+@wp.kernel
+def undo(bad: wp.array(dtype=wp.int32), old: wp.array(dtype=Any), a: wp.array(dtype=Any)):
+    """a = old where bad[0] (an undone update); generic over the element type (float, vec2,
+    vec3, mat33: one overload each)."""
+    i = wp.tid()
+    if bad[0] != 0:
+        a[i] = old[i]
+
+
+@wp.kernel
+def count_undone(bad: wp.array(dtype=wp.int32), vertex_count: int,
+                 limited: wp.array(dtype=wp.int32)):
+    """limited[0] += vertex_count for an undone update (one thread)."""
+    if bad[0] != 0:
+        limited[0] = limited[0] + vertex_count

@@ -107,7 +107,12 @@ def tet_update(tet_v: wp.array2d(dtype=wp.int32), pos: wp.array(dtype=wp.vec3),
                pad: float, inv: wp.array(dtype=wp.mat33), x0: wp.array(dtype=wp.vec3),
                valid: wp.array(dtype=wp.int32), lowers: wp.array(dtype=wp.vec3),
                uppers: wp.array(dtype=wp.vec3)):
-    """Per tet: inverse edge matrix, first vertex, validity (not degenerate), padded bounds."""
+    """Per tet: inverse edge matrix, first vertex, validity, padded bounds.
+
+    Valid means oriented as at rest (the rest tets are positive, ``tetrahedralize``) and not
+    degenerate: det > 1e-9 scale^3 for the longest edge from vertex 0, scale [m]. An inverted tet
+    is invalid, so the inverse map never locates a point in it.
+    """
     t = wp.tid()
     a = pos[tet_v[t, 0]]
     b = pos[tet_v[t, 1]]
@@ -117,7 +122,7 @@ def tet_update(tet_v: wp.array2d(dtype=wp.int32), pos: wp.array(dtype=wp.vec3),
     det = wp.determinant(m)
     scale = wp.max(wp.max(wp.length(b - a), wp.length(c - a)), wp.length(d - a))
     x0[t] = a
-    if wp.abs(det) > 1.0e-9 * scale * scale * scale:
+    if det > 1.0e-9 * scale * scale * scale:
         inv[t] = wp.inverse(m)
         valid[t] = 1
     else:
@@ -157,3 +162,64 @@ def inverse_batch(points: wp.array(dtype=wp.vec3), tet_count: int, tol: float,
     out[i] = y
     out_tet[i] = t
     out_bary[i] = b
+
+
+# ---------------------------------------------------------------------------------------------
+# Lattice quality: orientation and edge lengths of the deformed tets (every FFD update)
+# ---------------------------------------------------------------------------------------------
+
+
+@wp.func
+def tet_det(a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3):
+    """6 x the signed volume [m^3] of the tet (a, b, c, d)."""
+    return wp.determinant(wp.matrix_from_cols(b - a, c - a, d - a))
+
+
+@wp.func
+def tet_edge_ratio(a: wp.vec3, b: wp.vec3, c: wp.vec3, d: wp.vec3, ra: wp.vec3, rb: wp.vec3,
+                   rc: wp.vec3, rd: wp.vec3):
+    """Smallest ratio of the tet's 6 edge lengths (a..d) to their rest lengths (ra..rd)."""
+    r = wp.length(b - a) / wp.length(rb - ra)
+    r = wp.min(r, wp.length(c - a) / wp.length(rc - ra))
+    r = wp.min(r, wp.length(d - a) / wp.length(rd - ra))
+    r = wp.min(r, wp.length(c - b) / wp.length(rc - rb))
+    r = wp.min(r, wp.length(d - b) / wp.length(rd - rb))
+    return wp.min(r, wp.length(d - c) / wp.length(rd - rc))
+
+
+@wp.kernel
+def quality_reset(out: wp.array(dtype=float)):
+    """out = (min volume ratio, bad tet count, min edge ratio) before ``tet_quality``."""
+    out[0] = 1.0e30
+    out[1] = 0.0
+    out[2] = 1.0e30
+
+
+@wp.kernel
+def tet_quality(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                pos: wp.array(dtype=wp.vec3), bound: float, out: wp.array(dtype=float)):
+    """Per tet the signed volume ratio r = det(deformed edges) / det(rest edges) [1] (negative:
+    inverted) and the smallest edge ratio deformed / rest length [1]: out[0] = min r,
+    out[1] += 1 for every tet with r <= bound (inverted or nearly flat; NaN counts too),
+    out[2] = min edge ratio (atomics; ``quality_reset`` first)."""
+    t = wp.tid()
+    i0 = tet_v[t, 0]
+    i1 = tet_v[t, 1]
+    i2 = tet_v[t, 2]
+    i3 = tet_v[t, 3]
+    r = tet_det(pos[i0], pos[i1], pos[i2], pos[i3]) / tet_det(rest[i0], rest[i1], rest[i2],
+                                                             rest[i3])
+    e = tet_edge_ratio(pos[i0], pos[i1], pos[i2], pos[i3], rest[i0], rest[i1], rest[i2],
+                       rest[i3])
+    wp.atomic_min(out, 0, r)
+    wp.atomic_min(out, 2, e)
+    if not (r > bound):
+        wp.atomic_add(out, 1, 1.0)
+
+
+@wp.kernel
+def quality_accumulate(out: wp.array(dtype=float), worst: wp.array(dtype=float)):
+    """worst = the worst of ``worst`` and this update's ``out`` (one thread)."""
+    worst[0] = wp.min(worst[0], out[0])
+    worst[1] = wp.max(worst[1], out[1])
+    worst[2] = wp.min(worst[2], out[2])

@@ -21,6 +21,9 @@ _ODD = ((0, 3, 5, 6), (1, 0, 3, 5), (2, 0, 3, 6), (4, 0, 5, 6), (7, 3, 5, 6))
 
 #: Use a BVH for the inverse map above this many tets (brute force below).
 BVH_MIN_TETS = 2048
+#: A deformed tet whose signed volume ratio (deformed / rest) is at most this is counted as
+#: inverted (or nearly flat) by the quality check; the deformers' limiter keeps every tet above it.
+MIN_VOLUME_RATIO = 0.05
 
 
 def tetrahedralize(lattice: Lattice) -> np.ndarray:
@@ -50,7 +53,9 @@ class TetMap:
     """Forward and inverse tetrahedral FFD on a lattice.
 
     Call ``update()`` after the lattice deforms (it refreshes the deformed tets' inverse
-    matrices and, for large lattices, refits the BVH); ``inverse()`` does so by default.
+    matrices and, for large lattices, refits the BVH, and checks the deformed tets' orientation
+    and edge lengths on the device); ``inverse()`` does so by default. ``quality_stats()`` reads
+    the worst check since its previous call back (host read, once per frame).
 
     Args:
         lattice: the proxy lattice (its ``deformed`` array is read, never written).
@@ -65,7 +70,13 @@ class TetMap:
         rest_x0 (wp.array): first vertex of each rest tet [m], shape (T,), vec3.
         def_inv (wp.array): inverse edge matrices of the deformed tets [1/m], shape (T,), mat33.
         def_x0 (wp.array): first vertex of each deformed tet [m], shape (T,), vec3.
-        def_valid (wp.array): 1 for a non-degenerate deformed tet, shape (T,), int32.
+        def_valid (wp.array): 1 for a deformed tet oriented as at rest and not degenerate, 0
+            for an inverted or flat one (the inverse map skips it), shape (T,), int32.
+        quality (wp.array): the last update's check, shape (3,), float: smallest signed volume
+            ratio deformed / rest [1], number of tets with ratio <= MIN_VOLUME_RATIO, smallest
+            tet edge ratio deformed / rest length [1].
+        quality_worst (wp.array): the worst of ``quality`` over the updates since the last
+            ``quality_stats()`` (min, max, min), shape (3,), float.
         def_lower, def_upper (wp.array): padded bounds of the deformed tets [m], shape (T,).
         bvh (wp.Bvh or None): BVH over the deformed tet bounds.
     """
@@ -89,6 +100,8 @@ class TetMap:
         self.def_valid = wp.zeros(t, dtype=wp.int32, device=dev)
         self.def_lower = wp.zeros(t, dtype=wp.vec3, device=dev)
         self.def_upper = wp.zeros(t, dtype=wp.vec3, device=dev)
+        self.quality = wp.zeros(3, dtype=float, device=dev)
+        self.quality_worst = wp.zeros(3, dtype=float, device=dev)
         lo_tmp = wp.zeros(t, dtype=wp.vec3, device=dev)
         hi_tmp = wp.zeros(t, dtype=wp.vec3, device=dev)
         wp.launch(KT.tet_update, t,
@@ -97,6 +110,7 @@ class TetMap:
         self.use_bvh = (t > BVH_MIN_TETS) if use_bvh is None else bool(use_bvh)
         self.bvh = None
         self._update_tets()
+        wp.copy(self.quality_worst, self.quality)
         if self.use_bvh:
             self.bvh = wp.Bvh(self.def_lower, self.def_upper)
         self._lat_lo = wp.vec3(*lattice.lo.tolist())
@@ -107,6 +121,32 @@ class TetMap:
                   [self.tet_vertices, self.lattice.deformed, 10.0 * self.tolerance,
                    self.def_inv, self.def_x0, self.def_valid, self.def_lower, self.def_upper],
                   device=self.device)
+        self.check()
+
+    def check(self):
+        """The device check of the deformed lattice (kernels, no host read): signed volume ratio
+        and edge ratio of every tet into ``quality``, folded into ``quality_worst``."""
+        dev = self.device
+        wp.launch(KT.quality_reset, 1, [self.quality], device=dev)
+        wp.launch(KT.tet_quality, self.tet_count,
+                  [self.tet_vertices, self.lattice.rest, self.lattice.deformed,
+                   float(MIN_VOLUME_RATIO), self.quality], device=dev)
+        wp.launch(KT.quality_accumulate, 1, [self.quality, self.quality_worst], device=dev)
+
+    def quality_stats(self, reset: bool = True) -> dict:
+        """Host read: the worst lattice check since the previous call (or construction).
+
+        Returns:
+            {"min_volume_ratio": smallest signed volume ratio deformed / rest of any tet [1],
+            "inverted_tets": largest number of tets with ratio <= MIN_VOLUME_RATIO in one update,
+            "min_edge_ratio": smallest tet edge length / its rest length [1]}. With ``reset`` the
+            accumulation starts again from the current lattice.
+        """
+        w = self.quality_worst.numpy().copy()  # on the CPU numpy() is a view of the array
+        if reset:
+            wp.copy(self.quality_worst, self.quality)
+        return {"min_volume_ratio": float(w[0]), "inverted_tets": int(round(float(w[1]))),
+                "min_edge_ratio": float(w[2])}
 
     def update(self):
         """Refreshes the deformed tets from lattice.deformed (kernels; capturable)."""

@@ -43,6 +43,7 @@ STAGES = ("advection", "combustion_forces", "projection", "solid", "ffd_exchange
 STAGE_OF = {
     "ignition": "combustion_forces",  # the igniter is a heat source
     "geometry": "ffd_exchange",  # solid -> fluid occupancy and velocity through the inverse FFD
+    "burners": "combustion_forces",  # the gas burners' fuel (and pilots) in
     "advection": "advection",
     "combustion_forces": "combustion_forces",
     "projection": "projection",

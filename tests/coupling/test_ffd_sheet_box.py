@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from coupling.ffd import FaceMap, FFDParams, Lattice, SheetDeformer, SpringDeformer
+from coupling.ffd import FaceMap, FFDParams, Lattice, SheetDeformer, SpringDeformer, TetMap
 
 W = 0.08     # sheet side [m]
 TH = 0.002   # sheet thickness [m]
@@ -75,13 +75,18 @@ def test_relaxation_bounds_stretch(device):
             cells = [lat.cell_index(3, 3, 0)] if case == "one" else range(lat.cell_count)
             _heat(faces, lat, cells, top=900.0, bottom=600.0)
             for _ in range(40):
-                d.update(0.25)                 # the heated cells reach the maximum fold pi/4
+                d.update(0.25)                 # the heated cells fold toward the maximum pi/4
             s = d.stats()
-            assert np.isclose(s["max_fold"], math.pi / 4, rtol=1e-5)
+            # ... and get there, or stop where the limiter holds the lattice valid (docs/ffd.md,
+            # "Keeping the lattice valid"): one cell without relaxation reaches pi/4
+            assert 0.2 < s["max_fold"] <= math.pi / 4 * (1 + 1e-6)
+            if case == "one" and it == 0:
+                assert np.isclose(s["max_fold"], math.pi / 4, rtol=1e-5)
+            assert TetMap(lat).quality_stats()["inverted_tets"] == 0
             stretch[case, it > 0] = s["max_edge_stretch"]
     # without relaxation the edges stretch a lot (fig. 9); with the default 16 iterations the
-    # largest edge stretch stays under the bounds stated in docs/ffd.md: 0.2 for one cell at the
-    # maximum fold, 0.4 for every cell at the maximum fold
+    # largest edge stretch stays under the bounds stated in docs/ffd.md: 0.2 for one cell, 0.4 for
+    # every cell at the largest fold
     assert stretch["one", False] > 2.0 and stretch["all", False] > 5.0
     assert stretch["one", True] < 0.2 and stretch["all", True] < 0.4
 
