@@ -66,6 +66,8 @@ class CoupledSolid:
                                    device=device)
         self.ignition_temperature = wp.array([body.material.ignition_temperature,
                                               body.head_material.ignition_temperature], dtype=float, device=device)
+        self.volatile_heating_time = wp.array([body.material.volatile_heating_time,
+                                               body.head_material.volatile_heating_time], dtype=float, device=device)
         lat = self.proxy.lattice
         n = lat.vertex_count
         self.pose_R = self.device_pose.R
@@ -121,6 +123,11 @@ class Coupler:
         #: how far outside a solid surface [m] fuel is released and the gas temperature is read:
         #: one fluid cell, so both land in the gas next to the solid rather than in its cells
         self.gas_offset = float(g.dx)
+        #: per fluid cell, the hottest surface [K] whose lit volatiles entered it this substep and the
+        #: fraction of the way to it the cell's gas moves (``K.inject_fuel``, ``K.heat_lit_cells``);
+        #: 0 between substeps (scratch: written and reset inside the substep)
+        self.lit_temperature = wp.zeros(g.shape, dtype=float, device=device)
+        self.lit_fraction = wp.zeros(g.shape, dtype=float, device=device)
 
     substeps = property(lambda self: self.state.substeps, lambda self, n: setattr(self.state, "substeps", int(n)),
                         doc="Substeps run so far (``state.substeps``).")
@@ -216,7 +223,10 @@ class Coupler:
                   [*self._solid_grid(body), body.phi, body.mass_lost, body.material_id,
                    cs.fuel_yield, body.temperature, cs.ignition_temperature, self.gas_offset,
                    *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx, nx, ny, nz,
-                   f.solid, f.fuel, f.temperature, cs.fuel_injected],
+                   f.solid, f.fuel, self.lit_temperature, self.lit_fraction, cs.fuel_injected,
+                   cs.volatile_heating_time, float(dt)],
+                  device=self.device)
+        wp.launch(K.heat_lit_cells, nx * ny * nz, [f.temperature, self.lit_temperature, self.lit_fraction],
                   device=self.device)
         cs.proxy.update(body, dt)
         wp.launch(K.lattice_velocity, cs.proxy.lattice.vertex_count,

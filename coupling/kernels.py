@@ -167,10 +167,16 @@ def inject_fuel(
     pose_R: wp.array(dtype=wp.mat33), pose_v: wp.array(dtype=wp.vec3),
     # the fluid
     f_origin: wp.vec3, f_dx: float, nx: int, ny: int, nz: int, solid: wp.array3d(dtype=float),
-    fuel: wp.array3d(dtype=float), gas_temperature: wp.array3d(dtype=float), injected: wp.array(dtype=wp.float64),
+    fuel: wp.array3d(dtype=float), lit_temperature: wp.array3d(dtype=float), lit_fraction: wp.array3d(dtype=float),
+    injected: wp.array(dtype=wp.float64), heating_time: wp.array(dtype=float), dt: float,
 ):
     """Step 5: the mass each local cell lost, times its material's fuel yield, splatted into the fluid's fuel
-    [kg/m^3] at its forward-mapped world position (trilinear weights summing to 1: mass exact)."""
+    [kg/m^3] at its forward-mapped world position (trilinear weights summing to 1: mass exact). Volatiles from
+    a surface at or above its ignition temperature heat the gas cells they enter toward the surface
+    temperature: at once (``heating_time`` 0 s) or by 1 - exp(-dt / heating_time) of the difference. This
+    kernel only records, per gas cell, the hottest such surface (``lit_temperature``) and the fastest
+    fraction (``lit_fraction``); ``heat_lit_cells`` applies them, once per cell whatever the number of
+    solid cells that feed it, and resets them."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
     # neighbouring addresses (coalesced on CUDA)
@@ -182,6 +188,10 @@ def inject_fuel(
         return
     mid = material_id[i, j, k]
     gas = m * fuel_yield[mid]
+    tau = heating_time[mid]
+    heat_frac = float(1.0)
+    if tau > 0.0:
+        heat_frac = 1.0 - wp.exp(-dt / tau)
     # volatiles leaving a surface above its ignition temperature enter the gas already burning: the
     # cells that receive them are at least as hot as the surface (paper 6: "ignition")
     ts = surface_temperature[i, j, k]
@@ -220,7 +230,8 @@ def inject_fuel(
         else:
             wp.atomic_add(fuel, i0 + di, j0 + dj, k0 + dk, rho * w)
         if lit and gas_cell and w > 0.0:
-            wp.atomic_max(gas_temperature, i0 + di, j0 + dj, k0 + dk, ts)
+            wp.atomic_max(lit_temperature, i0 + di, j0 + dj, k0 + dk, ts)
+            wp.atomic_max(lit_fraction, i0 + di, j0 + dj, k0 + dk, heat_frac)
     wp.atomic_add(injected, 0, wp.float64(gas))  # float64: float32 totals drop increments below half an ulp
 
 
@@ -271,3 +282,26 @@ def deformed_to_world(deformed: wp.array(dtype=wp.vec3), pose_R: wp.array(dtype=
                       pose_v: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
     v = wp.tid()
     out[v] = pose_R[0] * deformed[v] + pose_v[0]
+
+
+@wp.kernel
+def heat_lit_cells(temperature: wp.array3d(dtype=float), lit_temperature: wp.array3d(dtype=float),
+                   lit_fraction: wp.array3d(dtype=float)):
+    """After ``inject_fuel``: a gas cell that received lit volatiles moves toward their surface
+    temperature [K] by ``lit_fraction`` of the difference (1: to it), never down; both records are
+    reset to 0 for the next substep."""
+    c = wp.tid()
+    sz = temperature.shape[2]
+    sy = temperature.shape[1]
+    k = c % sz
+    j = (c // sz) % sy
+    i = c // (sz * sy)
+    ts = lit_temperature[i, j, k]
+    if ts <= 0.0:
+        return
+    t = temperature[i, j, k]
+    if ts > t:
+        fr = lit_fraction[i, j, k]
+        temperature[i, j, k] = wp.where(fr >= 1.0, ts, t + (ts - t) * fr)
+    lit_temperature[i, j, k] = 0.0
+    lit_fraction[i, j, k] = 0.0

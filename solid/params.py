@@ -128,6 +128,12 @@ class SolidMaterial:
     emissivity: float = _f(0.0, "", "surface emissivity of the optional radiative exchange "
                            "q = emissivity sigma (T_gas^4 - T^4); 0 turns it off", ge=0.0, le=1.0)
     """Surface emissivity of the radiative term [dimensionless]."""
+    volatile_heating_time: float = _f(0.0, "s", "time constant tau with which volatiles leaving a surface at "
+                                      "or above ignition_temperature heat the gas cells they enter toward the "
+                                      "surface temperature, by the fraction 1 - exp(-dt/tau) per substep (coupling); "
+                                      "0: at once, a hold applied every substep, whose effect grows as the step "
+                                      "shrinks (docs/convergence.md)", ge=0.0)
+    """Time constant of the lit volatiles' heating of the gas [s]."""
     heat_of_pyrolysis: float = _f(0.0, "J/kg", "endothermic heat drawn from the surface per mass "
                                   "decomposed (dry wood ~ 1e5-1e6)", ge=0.0)
     """Heat of pyrolysis [J/kg]."""

@@ -117,3 +117,38 @@ def test_heat_travels_between_distant_parts_of_a_u_bent_match_through_the_fluid(
         heads[shape] = float(gas[near & (xc > 0.034)].max())
     assert heads["straight"] < 300.0
     assert heads["u"] > 400.0
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.004])
+def test_lit_volatiles_heat_the_gas_at_the_material_rate(device, tau):
+    """Volatiles from a surface at or above its ignition temperature heat the gas cells they enter
+    toward the surface temperature: by the fraction 1 - exp(-dt / volatile_heating_time) of the
+    difference in one substep, or all the way with 0 s (a hold). Set-up: the match's surface held
+    at 800 K (above its 623 K ignition temperature) and losing mass everywhere, the gas at 300 K;
+    one fuel injection of one substep (dt = 2 ms). Every gas cell that received fuel must sit at
+    300 + 500 f K, each once, however many solid cells feed it; the others stay at 300 K.
+
+    Catches: the rate's size or sign wrong (f = exp(-dt/tau), or a cell heated once per feeding
+    solid cell), the hold lost (tau = 0 not reaching 800 K)."""
+    sim = Simulation(match_scene(device, solids={"match": {
+        "cell_size": 0.0005,
+        "shape": {"kind": "match", "length": 0.04, "width": 0.002, "head_radius": 0.0015, "head_length": 0.004},
+        "pose": {"kind": "held", "held_end": "tail"},
+        "material": {"heat_transfer_coefficient": 80.0, "volatile_heating_time": tau},
+        "head_material": {"volatile_heating_time": tau}}}))
+    c = sim.coupler
+    cs = c.solids["match"]
+    body = cs.body
+    dt = 0.002
+    c.pre_fluid(dt, 0.0)  # the geometry: which fluid cells are solid
+    body.temperature.fill_(800.0)
+    body.mass_lost.assign(np.where(body.phi.numpy() < 0.0, 1e-12, 0.0).astype(np.float32))
+    sim.fluid.temperature.fill_(300.0)
+    sim.fluid.fuel.zero_()
+    c._inject_and_deform(cs, dt)
+    T = sim.fluid.temperature.numpy()
+    fed = (sim.fluid.fuel.numpy() > 0.0) & (sim.fluid.solid.numpy() <= 0.5)
+    assert fed.sum() > 10
+    f = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
+    np.testing.assert_allclose(T[fed], 300.0 + 500.0 * f, rtol=1e-5)
+    np.testing.assert_allclose(T[~fed & (sim.fluid.solid.numpy() <= 0.5)], 300.0)
