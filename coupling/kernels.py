@@ -7,7 +7,7 @@ lives in device arrays (``pose_R[0]``; ``pose_v[0]`` = t, ``pose_v[1]`` = linear
 """
 import warp as wp
 
-from fluid.sampling import cell_stencil, sample_cell_centred
+from fluid.sampling import cell_stencil, decode, sample_cell_centred
 
 from .ffd.kernels_tet import forward_point, inverse_point
 
@@ -290,12 +290,10 @@ def heat_lit_cells(temperature: wp.array3d(dtype=float), lit_temperature: wp.arr
     """After ``inject_fuel``: a gas cell that received lit volatiles moves toward their surface
     temperature [K] by ``lit_fraction`` of the difference (1: to it), never down; both records are
     reset to 0 for the next substep."""
-    c = wp.tid()
-    sz = temperature.shape[2]
-    sy = temperature.shape[1]
-    k = c % sz
-    j = (c // sz) % sy
-    i = c // (sz * sy)
+    c = decode(wp.tid(), temperature.shape[1], temperature.shape[2])
+    i = c[0]
+    j = c[1]
+    k = c[2]
     ts = lit_temperature[i, j, k]
     if ts <= 0.0:
         return

@@ -365,6 +365,18 @@ def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float),
 # ---------------------------------------------------------------------------------------------
 
 
+@wp.func
+def spring_correction(corr: wp.array(dtype=wp.vec3), cnt: wp.array(dtype=float), i: int, j: int,
+                      d: wp.vec3, l: float, target: float):
+    """Accumulates the position-based correction that brings spring (i, j) of vector d = x[j] - x[i]
+    and length l [m] to length ``target`` [m], half to each end, and counts it for both."""
+    delta = d * (0.5 * (l - target) / l)
+    wp.atomic_add(corr, i, delta)
+    wp.atomic_sub(corr, j, delta)
+    wp.atomic_add(cnt, i, 1.0)
+    wp.atomic_add(cnt, j, 1.0)
+
+
 @wp.kernel
 def spring_project(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=wp.int32),
                    rest_len: wp.array(dtype=float), stretch_only: int, max_stretch: float,
@@ -387,11 +399,7 @@ def spring_project(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=wp.int32)
         target = rest_len[s] * (1.0 + max_stretch)
         if l <= target:
             return
-    delta = d * (0.5 * (l - target) / l)
-    wp.atomic_add(corr, i, delta)
-    wp.atomic_sub(corr, j, delta)
-    wp.atomic_add(cnt, i, 1.0)
-    wp.atomic_add(cnt, j, 1.0)
+    spring_correction(corr, cnt, i, j, d, l, target)
 
 
 @wp.kernel
@@ -505,11 +513,7 @@ def spring_min_project(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=wp.in
     target = rest0[s] * min_ratio
     if l >= target or l < 1.0e-20:
         return
-    delta = d * (0.5 * (l - target) / l)
-    wp.atomic_add(corr, i, delta)
-    wp.atomic_sub(corr, j, delta)
-    wp.atomic_add(cnt, i, 1.0)
-    wp.atomic_add(cnt, j, 1.0)
+    spring_correction(corr, cnt, i, j, d, l, target)
 
 
 @wp.kernel
@@ -534,18 +538,10 @@ def spring_project_limited(x: wp.array(dtype=wp.vec3), pairs: wp.array2d(dtype=w
         if l <= target:
             project = 0
     if project != 0:
-        delta = d * (0.5 * (l - target) / l)
-        wp.atomic_add(corr, i, delta)
-        wp.atomic_sub(corr, j, delta)
-        wp.atomic_add(cnt, i, 1.0)
-        wp.atomic_add(cnt, j, 1.0)
+        spring_correction(corr, cnt, i, j, d, l, target)
     low = rest0[s] * min_ratio
     if l < low:
-        delta = d * (0.5 * (l - low) / l)
-        wp.atomic_add(corr, i, delta)
-        wp.atomic_sub(corr, j, delta)
-        wp.atomic_add(cnt, i, 1.0)
-        wp.atomic_add(cnt, j, 1.0)
+        spring_correction(corr, cnt, i, j, d, l, low)
 
 
 @wp.kernel
