@@ -19,6 +19,7 @@ All of it is Warp kernels with no host reads; statistics are read once per frame
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import warp as wp
@@ -32,6 +33,10 @@ from .ffd import FFDProxy
 from .state import CoupledSolidState, CouplerState
 
 
+LEVEL_SET_HALF_WIDTH = 3
+"""Voxels of a solid's world level set on each side of its surface (``Coupler.world_level_set``)."""
+
+
 class CoupledSolid:
     """One solid as the coupler sees it: the body (local space), its proxy, its pose.
 
@@ -42,7 +47,8 @@ class CoupledSolid:
         pose_R: (1,) mat33 device array: rotation, local -> world.
         pose_v: (3,) vec3 device array: translation [m], linear velocity [m/s], angular velocity [rad/s].
         vertex_velocity: (V,) vec3: lattice vertex velocity [m/s] in the deformed-local frame.
-        world_phi: (nx, ny, nz) float: the solid's level set resampled on the fluid grid [m].
+        world_phi: (nx, ny, nz) float: the solid's level set on the fluid grid [m], clipped to 3
+            fluid cells (the geometry pass writes it; the VDB's level set is ``world_level_set``).
         fuel_injected: (1,) float64: fuel mass injected into the fluid so far [kg].
     """
 
@@ -119,6 +125,10 @@ class Coupler:
         self._f_dx = float(g.dx)
         self._f_shape = tuple(int(n) for n in g.shape)
         self._f_hi = wp.vec3(*[float(o) + float(g.dx) * int(n) for o, n in zip(g.origin, g.shape)])
+        up = -np.asarray(port.gravity, dtype=float)
+        #: the unit vector against gravity (zero without gravity): the solids' ``surface_up`` is their
+        #: outward normal's cosine with it
+        self._up = wp.vec3(*(up / np.linalg.norm(up) if np.linalg.norm(up) > 0 else np.zeros(3)).tolist())
         #: how far outside a solid surface [m] fuel is released and the gas temperature is read:
         #: one fluid cell, so both land in the gas next to the solid rather than in its cells
         self.gas_offset = float(g.dx)
@@ -210,7 +220,7 @@ class Coupler:
                   [*grid, body.phi, 2.0 * float(body.dx), self.gas_offset,
                    *self._forward_args(cs), cs.pose_R, cs.pose_v,
                    self._f_origin, self._f_dx, nx, ny, nz, f.temperature, f.flame, f.u, f.v, f.w,
-                   body.gas_temperature, body.gas_flame, body.gas_velocity],
+                   body.gas_temperature, body.gas_flame, body.gas_velocity, self._up, body.surface_up],
                   device=self.device)
 
     def _inject_and_deform(self, cs, dt: float) -> None:
@@ -309,44 +319,141 @@ class Coupler:
             solids[name] = rec
         return {"fuel_injected_total": total, "solids": solids}
 
-    def world_level_set(self, name: str) -> np.ndarray:
-        """The solid's level set [m] on the fluid grid (clipped to 3 fluid cells), from the last
-        substep's geometry pass."""
-        return self.solids[name].world_phi.numpy()
+    def _pose_at(self, cs, t):
+        """(pose_R, pose_v) device arrays of ``cs``'s pose at time ``t`` [s] (output only: a fresh
+        copy, so the substep's own pose arrays are left alone); None: the pose the last substep
+        uploaded."""
+        if t is None:
+            return cs.pose_R, cs.pose_v
+        dp = DevicePose(cs.pose, self.device)
+        dp.upload(float(t))
+        return dp.R, dp.v
 
-    def world_char(self, name: str) -> np.ndarray:
+    def world_char(self, name: str, t: float | None = None) -> np.ndarray:
         """The solid's char [0..1] on the fluid grid (nx, ny, nz): at each fluid cell inside the
         deformed lattice's world bounds, the body's char trilinearly sampled at the inverse-mapped
-        cell centre where the body's phi there is <= 0; 0 elsewhere. From the lattice and pose as
-        they are now (output only: allocates, launches ``world_fields.solid_char``, reads back)."""
+        cell centre where the body's phi there is <= 0; 0 elsewhere. From the lattice as it is now
+        and the pose at time ``t`` [s] (None: as the last substep uploaded it). Output only:
+        allocates, launches ``world_fields.solid_char``, reads back."""
         cs = self.solids[name]
         body = cs.body
         lat = cs.proxy.lattice
         nx, ny, nz = self._f_shape
+        pose_R, pose_v = self._pose_at(cs, t)
         aabb = wp.zeros(2, dtype=wp.vec3, device=self.device)
         wp.launch(K.world_bounds_reset, 1, [aabb], device=self.device)
-        wp.launch(K.world_bounds, lat.vertex_count, [lat.deformed, cs.pose_R, cs.pose_v, self._f_dx, aabb],
+        wp.launch(K.world_bounds, lat.vertex_count, [lat.deformed, pose_R, pose_v, self._f_dx, aabb],
                   device=self.device)
         out = wp.zeros(self._f_shape, dtype=float, device=self.device)
         wp.launch(world_fields.solid_char, nx * ny * nz,
-                  [self._f_origin, self._f_dx, nx, ny, nz, cs.pose_R, cs.pose_v, aabb,
+                  [self._f_origin, self._f_dx, nx, ny, nz, pose_R, pose_v, aabb,
                    *cs.proxy.tetmap.inverse_args(), *self._solid_grid(body), body.phi, body.char, out],
                   device=self.device)
         return out.numpy()
 
-    def world_mesh(self, name: str):
-        """(vertices (V, 3) world [m], faces (F, 3), vertex temperature (V,) [K], vertex char (V,)
-        [0..1]) of the deformed surface: the body's rest-space mesh pushed through the FFD and the
-        pose."""
+    def world_surface(self, name: str, t: float | None = None) -> "WorldSurface":
+        """The deformed surface of solid ``name`` in the world (``WorldSurface``): the body's
+        rest-space mesh (marching cubes of phi = 0) pushed through the FFD and the pose at time
+        ``t`` [s] (None: the pose the last substep uploaded), wound outward (positive signed
+        volume), with each vertex's world velocity [m/s] (``world_fields.surface_to_world``)."""
         cs = self.solids[name]
         verts, faces, temp, char = cs.body.surface_mesh()
         if len(verts) == 0:
-            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0)
+            return WorldSurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0),
+                                np.zeros((0, 3)))
+        faces = np.asarray(faces, dtype=np.int64)
+        if signed_volume(verts, faces) < 0.0:  # marching cubes winds the phi < 0 side outward
+            faces = faces[:, ::-1].copy()
+        pose_R, pose_v = self._pose_at(cs, t)
         pts = wp.array(np.asarray(verts, dtype=np.float32), dtype=wp.vec3, device=self.device)
-        out = wp.empty(len(verts), dtype=wp.vec3, device=self.device)
-        wp.launch(K.local_to_world, len(verts), [pts, *self._forward_args(cs), cs.pose_R, cs.pose_v, out],
+        out_x = wp.empty(len(verts), dtype=wp.vec3, device=self.device)
+        out_v = wp.empty(len(verts), dtype=wp.vec3, device=self.device)
+        wp.launch(world_fields.surface_to_world, len(verts),
+                  [pts, *self._forward_args(cs), cs.vertex_velocity, pose_R, pose_v, out_x, out_v],
                   device=self.device)
-        return out.numpy(), faces, temp, char
+        return WorldSurface(out_x.numpy().astype(np.float64), faces, np.asarray(temp), np.asarray(char),
+                            out_v.numpy().astype(np.float64))
+
+    def world_mesh(self, name: str, t: float | None = None):
+        """(vertices (V, 3) world [m], faces (F, 3) wound outward, vertex temperature (V,) [K],
+        vertex char (V,) [0..1]) of the deformed surface (``world_surface`` without velocities)."""
+        s = self.world_surface(name, t)
+        return s.vertices, s.faces, s.temperature, s.char
+
+    def world_level_set(self, name: str, surface: "WorldSurface | None" = None, t: float | None = None,
+                        half_width: int = LEVEL_SET_HALF_WIDTH, origin=None) -> "WorldLevelSet":
+        """The solid's narrow-band level set in the world (``WorldLevelSet``), for output.
+
+        The voxels are cubes of the solid's own cell size (``body.dx``, e.g. 0.4 mm for a match,
+        fine enough to carry its shape; the fluid cells are usually several times coarser), on a
+        lattice anchored at ``origin`` [m] (default: the fluid grid's lower corner, so a voxel's
+        place does not change from frame to frame), over the world surface's bounding box plus
+        ``half_width`` voxels on every side. Each voxel holds the signed distance [m] to the
+        deformed world surface (``world_surface``: the zero set of the solid's local level set
+        through the FFD and the pose; negative inside), clamped to +-``half_width`` voxels. The
+        distance is measured in the world, so the band keeps its width where the FFD stretches or
+        compresses the solid, and it exists on both sides everywhere, also beyond the FFD lattice
+        (which the inverse map does not reach: a lattice fits the solid's bounds). Output only:
+        builds a ``wp.Mesh`` of the surface and launches ``world_fields.surface_distance``."""
+        cs = self.solids[name]
+        h = float(cs.body.dx)
+        band = float(half_width) * h
+        o = np.asarray(self.port.grid.origin if origin is None else origin, dtype=np.float64)
+        s = self.world_surface(name, t) if surface is None else surface
+        if len(s.faces) == 0:
+            return WorldLevelSet(np.zeros((0, 0, 0), dtype=np.float32), (0, 0, 0), h, tuple(o), band)
+        lo = np.floor((s.vertices.min(axis=0) - band - o) / h).astype(int) - 1
+        hi = np.ceil((s.vertices.max(axis=0) + band - o) / h).astype(int) + 1
+        dims = tuple(int(n) for n in hi - lo)
+        mesh = wp.Mesh(points=wp.array(s.vertices.astype(np.float32), dtype=wp.vec3, device=self.device),
+                       indices=wp.array(s.faces.astype(np.int32).reshape(-1), dtype=wp.int32, device=self.device),
+                       support_winding_number=True)
+        out = wp.empty(dims, dtype=float, device=self.device)
+        wp.launch(world_fields.surface_distance, dims,
+                  [mesh.id, wp.vec3(*o.tolist()), h, int(lo[0]), int(lo[1]), int(lo[2]), band, out],
+                  device=self.device)
+        return WorldLevelSet(out.numpy(), tuple(int(v) for v in lo), h, tuple(float(v) for v in o), band)
+
+
+class WorldSurface(NamedTuple):
+    """A solid's deformed surface in the world, once per frame (``Coupler.world_surface``)."""
+
+    vertices: np.ndarray
+    """(V, 3) world positions [m]."""
+    faces: np.ndarray
+    """(F, 3) int64 triangles, wound outward (counter-clockwise seen from outside)."""
+    temperature: np.ndarray
+    """(V,) [K]."""
+    char: np.ndarray
+    """(V,) [0..1], 0 virgin, 1 charred."""
+    velocity: np.ndarray
+    """(V, 3) world velocity of the material point [m/s]: the FFD lattice's motion over the last
+    substep and the pose's rigid motion."""
+
+
+class WorldLevelSet(NamedTuple):
+    """A solid's narrow-band signed distance in the world (``Coupler.world_level_set``)."""
+
+    values: np.ndarray
+    """(ni, nj, nk) float32 signed distance [m], negative inside, clamped to +-``band``."""
+    lo: tuple
+    """Index of ``values[0, 0, 0]`` on the voxel lattice."""
+    voxel_size: float
+    """Voxel edge h [m] (the solid's cell size)."""
+    origin: tuple
+    """World position [m] of the lattice's corner: voxel (i, j, k) is centred at origin + (i + 0.5) h."""
+    band: float
+    """Half width of the band [m]: voxels farther from the surface hold +-band."""
+
+
+def signed_volume(vertices, faces) -> float:
+    """Signed volume [m^3] enclosed by a closed triangle mesh: positive when it is wound outward."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(f) == 0:
+        return 0.0
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def stick_centres(cs: CoupledSolid, lattice_world: np.ndarray):
@@ -372,7 +479,9 @@ def bend_measures(cs: CoupledSolid, lattice_world: np.ndarray, up: np.ndarray) -
     out = {"tip_rise": None, "tip_displacement": None, "bend_angle": None}
     if lat.kind != "stick":
         if lat.kind == "sheet":
-            # how far the sheet has left its plane: the spread of vertices along the rest normal
+            # how far the sheet has left its plane: its vertices' displacement along the rest normal,
+            # the largest (the corner that lifts most) and the mean over the lattice's vertices (evenly
+            # spread over the sheet: it grows with the folded area)
             rest = cs.rest_lattice_world
             normal = np.zeros(3)
             normal[lat.normal_axis] = 1.0
@@ -380,6 +489,7 @@ def bend_measures(cs: CoupledSolid, lattice_world: np.ndarray, up: np.ndarray) -
             n = R @ normal
             d = (lattice_world - rest) @ n
             out["out_of_plane"] = float(np.abs(d).max())
+            out["out_of_plane_mean"] = float(np.abs(d).mean())
         return out
     n = lat.dims[lat.long_axis]
     centres, rest_centres = stick_centres(cs, lattice_world)

@@ -36,15 +36,16 @@ def clamp_to_box(x: wp.vec3, lo: wp.vec3, hi: wp.vec3):
 
 
 @wp.func
-def surface_point_world(p: wp.vec3, n: wp.vec3, d: float, s_dx: float, offset: float,
+def surface_frame_world(p: wp.vec3, n: wp.vec3, d: float, s_dx: float, offset: float,
                         lat_lo: wp.vec3, lat_hi: wp.vec3, lat_cell: wp.vec3, lnx: int, lny: int, lnz: int,
                         tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33),
                         rest_x0: wp.array(dtype=wp.vec3), deformed: wp.array(dtype=wp.vec3),
                         R: wp.mat33, t: wp.vec3):
-    """World position ``offset`` [m] outside the surface point nearest the local point p (phi d,
-    outward normal n): the surface point is forward-mapped, the normal is carried through the
-    deformation by mapping a second point one cell inside, and the offset is taken in the world,
-    so it does not depend on how far the lattice reaches beyond the solid."""
+    """(World position ``offset`` [m] outside the surface point nearest the local point p (phi d,
+    outward normal n), the outward unit normal there in the world): the surface point is
+    forward-mapped, the normal is carried through the deformation by mapping a second point one cell
+    inside, and the offset is taken in the world, so it does not depend on how far the lattice
+    reaches beyond the solid. The normal is zero where n is."""
     ps = clamp_to_box(p - n * d, lat_lo, lat_hi)
     pi = clamp_to_box(ps - n * s_dx, lat_lo, lat_hi)
     x0, t0, b0 = forward_point(ps, lat_lo, lat_cell, lnx, lny, lnz, 1.0e-3, tet_v, rest_inv, rest_x0, deformed)
@@ -53,7 +54,19 @@ def surface_point_world(p: wp.vec3, n: wp.vec3, d: float, s_dx: float, offset: f
     ln = wp.length(nd)
     if ln > 0.0:
         nd = nd / ln
-    return R * (x0 + nd * offset) + t
+    return R * (x0 + nd * offset) + t, R * nd
+
+
+@wp.func
+def surface_point_world(p: wp.vec3, n: wp.vec3, d: float, s_dx: float, offset: float,
+                        lat_lo: wp.vec3, lat_hi: wp.vec3, lat_cell: wp.vec3, lnx: int, lny: int, lnz: int,
+                        tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33),
+                        rest_x0: wp.array(dtype=wp.vec3), deformed: wp.array(dtype=wp.vec3),
+                        R: wp.mat33, t: wp.vec3):
+    """The position of ``surface_frame_world``: ``offset`` [m] outside the surface point nearest p."""
+    x, nw = surface_frame_world(p, n, d, s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v, rest_inv,
+                                rest_x0, deformed, R, t)
+    return x
 
 
 @wp.kernel
@@ -245,12 +258,14 @@ def sample_gas_temperature(
     f_origin: wp.vec3, f_dx: float, nx: int, ny: int, nz: int, temperature: wp.array3d(dtype=float),
     flame: wp.array3d(dtype=float), u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float), gas_temperature: wp.array3d(dtype=float), gas_flame: wp.array3d(dtype=float),
-    gas_velocity: wp.array3d(dtype=wp.vec3),
+    gas_velocity: wp.array3d(dtype=wp.vec3), up: wp.vec3, surface_up: wp.array3d(dtype=float),
 ):
     """Step 3: the gas temperature [K], flame intensity [0..1] and velocity [m/s] next to each local
     cell inside the solid or within ``near`` [m] of its surface, sampled in the world at the
     forward-mapped position of the cell's nearest surface point pushed ``offset`` [m] outward; the
-    velocity turned into the solid's local frame by the inverse of the rigid pose's rotation."""
+    velocity turned into the solid's local frame by the inverse of the rigid pose's rotation; and the
+    cosine between the surface's outward normal there, in the world, and ``up`` (a unit vector
+    against gravity, or zero)."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
     # neighbouring addresses (coalesced on CUDA)
@@ -262,8 +277,9 @@ def sample_gas_temperature(
         return
     p = s_origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * s_dx
     n = grad_phi(phi, i, j, k, sx, sy, sz)
-    x = surface_point_world(p, n, d, s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v,
-                            rest_inv, rest_x0, deformed, pose_R[0], pose_v[0])
+    x, nw = surface_frame_world(p, n, d, s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v,
+                                rest_inv, rest_x0, deformed, pose_R[0], pose_v[0])
+    surface_up[i, j, k] = wp.dot(nw, up)
     gas_temperature[i, j, k] = sample_cell_centred(temperature, f_origin, f_dx, nx, ny, nz, x)
     gas_flame[i, j, k] = sample_cell_centred(flame, f_origin, f_dx, nx, ny, nz, x)
     gas_velocity[i, j, k] = wp.transpose(pose_R[0]) * sample_velocity(u, v, w, (x - f_origin) / f_dx)

@@ -1,13 +1,19 @@
-"""Warp kernels that resample a solid's local per-cell fields on the fluid grid, for output only
-(once per frame, never inside the substep): each fluid cell inside the deformed lattice's world
-bounds is taken world -> deformed-local (inverse pose) -> rest (inverse FFD), as the geometry pass
-(``kernels.solid_geometry``) does, and the local field is sampled there.
+"""Warp kernels of a solid's world-space output, once per frame (never inside the substep):
+
+- ``solid_char``: the solid's local char resampled on the fluid grid: each fluid cell inside the
+  deformed lattice's world bounds is taken world -> deformed-local (inverse pose) -> rest (inverse
+  FFD), as the geometry pass (``kernels.solid_geometry``) does, and the local field is sampled there;
+- ``surface_to_world``: the surface mesh's rest vertices -> world positions and the world velocity
+  of those material points (forward FFD and pose);
+- ``surface_distance``: the narrow-band signed distance to that world surface on a voxel grid of
+  the solid's own cell size (the VDB level set).
 """
 import warp as wp
 
 from fluid.sampling import sample_cell_centred
 
-from .ffd.kernels_tet import inverse_point
+from .ffd.kernels_tet import bary_eval, forward_point, inverse_point
+from .kernels import clamp_to_box
 
 wp.set_module_options({"enable_backward": False})
 
@@ -47,3 +53,53 @@ def solid_char(
     if sample_cell_centred(phi, s_origin, s_dx, sx, sy, sz, xr) > 0.0:
         return
     world_char[i, j, k] = wp.clamp(sample_cell_centred(s_char, s_origin, s_dx, sx, sy, sz, xr), 0.0, 1.0)
+
+
+@wp.kernel
+def surface_to_world(
+    points: wp.array(dtype=wp.vec3),
+    # forward FFD
+    lat_lo: wp.vec3, lat_hi: wp.vec3, lat_cell: wp.vec3, lnx: int, lny: int, lnz: int,
+    tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33), rest_x0: wp.array(dtype=wp.vec3),
+    deformed: wp.array(dtype=wp.vec3), vertex_velocity: wp.array(dtype=wp.vec3),
+    # pose
+    pose_R: wp.array(dtype=wp.mat33), pose_v: wp.array(dtype=wp.vec3),
+    # outputs
+    out_x: wp.array(dtype=wp.vec3), out_v: wp.array(dtype=wp.vec3),
+):
+    """Rest points (surface mesh vertices) -> world position [m] and world velocity [m/s] of the
+    material point: forward FFD (clamped into the lattice, as ``kernels.local_to_world``), then the
+    pose; the velocity is the lattice vertices' velocity (deformed-local frame, the last substep's)
+    through the same barycentric weights, rotated into the world, plus the pose's rigid motion
+    v + w x (x - t)."""
+    v = wp.tid()
+    p = clamp_to_box(points[v], lat_lo, lat_hi)
+    xd, t, b = forward_point(p, lat_lo, lat_cell, lnx, lny, lnz, 1.0e-3, tet_v, rest_inv, rest_x0, deformed)
+    R = pose_R[0]
+    x = R * xd + pose_v[0]
+    vl = wp.vec3(0.0)
+    if t >= 0:
+        vl = bary_eval(b, t, tet_v, vertex_velocity)
+    out_x[v] = x
+    out_v[v] = R * vl + pose_v[1] + wp.cross(pose_v[2], x - pose_v[0])
+
+
+@wp.kernel
+def surface_distance(
+    mesh: wp.uint64,
+    # the level set's voxels: centre of voxel (i, j, k) at origin + (lo + (i, j, k) + 0.5) h
+    origin: wp.vec3, h: float, lo_i: int, lo_j: int, lo_k: int,
+    band: float,
+    out: wp.array3d(dtype=float),
+):
+    """Signed distance [m] from each voxel centre to the closed, outward-wound world surface
+    ``mesh`` (negative inside), clamped to [-band, band]; voxels farther than ``band`` from the
+    surface get +band (the caller marks them inactive and floods the sign inward)."""
+    i, j, k = wp.tid()
+    p = origin + wp.vec3(float(lo_i + i) + 0.5, float(lo_j + j) + 0.5, float(lo_k + k) + 0.5) * h
+    q = wp.mesh_query_point_sign_winding_number(mesh, p, 1.01 * band, 2.0, 0.5)
+    d = band
+    if q.result:
+        c = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        d = wp.clamp(wp.length(p - c) * q.sign, -band, band)
+    out[i, j, k] = d

@@ -21,8 +21,8 @@ fi
 stamp=.venv/.firesim-installed
 want=$(sha1sum pyproject.toml | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
-  echo "setup: pip install -e .[test,sweep]"
+  echo "setup: pip install -e .[test,sweep,usd,blender]"
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[test,sweep]"
+  .venv/bin/python -m pip install -q -e ".[test,sweep,usd,blender]"
   echo "$want" > "$stamp"
 fi

@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Sub-commands that live in their own modules; each has ``add_parser(sub)`` and ``main(args) -> int``
 #: and imports its heavy dependencies (pyvista, matplotlib, dask) only inside ``main``.
-COMMAND_MODULES = ("render", "plot", "bench", "sweep")
+COMMAND_MODULES = ("render", "plot", "bench", "sweep", "usd", "blender")
 
 
 def _command_modules():
@@ -303,6 +303,7 @@ def _info() -> int:
           + ("" if wp.is_cuda_available() else " (no CUDA driver found: no GPU here)"))
     print(f"kernel cache: {wp.config.kernel_cache_dir}")
     print(f"OpenVDB: {v['openvdb'] or 'not available (apt-get install python3-openvdb; see README)'}")
+    print(f"USD (run.usda): {v.get('usd') or 'not available (pip install -e .[usd])'}")
     try:
         from .render import offscreen_ok
 

@@ -205,7 +205,7 @@ def _last_render_png(run_dir: str):
     d = os.path.join(run_dir, "render")
     if not os.path.isdir(d):
         return None
-    pngs = sorted(p for p in os.listdir(d) if p.endswith(".png"))
+    pngs = sorted(p for p in os.listdir(d) if p.endswith(".png") and "_vs_" not in p)  # not --compare pairs
     return os.path.join(d, pngs[-1]) if pngs else None
 
 

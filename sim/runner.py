@@ -51,10 +51,13 @@ from .schema import NAME_PATTERN, SceneError
 
 MANIFEST = "run.json"
 CHECKPOINT = "checkpoint.npz"
+STAGE_FILES = ("run.usda", "run.usdc")
+"""The run's USD stage (``output/usd.py`` writes run.usda); ``--force`` removes them when they are
+firesim's (``_is_stage``)."""
 LOCK = ".firesim.lock"
-OUTPUT_DIRS = ("vdb", "meshes", "render", "plots")
-"""firesim's folders in a run directory (``render/`` and ``plots/`` are ``firesim render`` and
-``firesim plot``'s)."""
+OUTPUT_DIRS = ("vdb", "meshes", "render", "plots", "blender")
+"""firesim's folders in a run directory (``render/``, ``plots/`` and ``blender/`` are ``firesim render``,
+``firesim plot`` and ``firesim blender``'s)."""
 
 
 def _max_frames() -> int:
@@ -113,6 +116,13 @@ def versions() -> dict:
         out["openvdb"] = ".".join(str(x) for x in getattr(v, "LIBRARY_VERSION", ()))
     except Exception:
         out["openvdb"] = None
+    try:  # usd-core, for the run's USD stage (optional)
+        from pxr import Usd
+
+        major, minor, patch = Usd.GetVersion()  # (0, 26, 11) is release 26.11
+        out["usd"] = f"{minor}.{patch:02d}" if major == 0 else f"{major}.{minor}.{patch}"
+    except Exception:
+        out["usd"] = None
     return out
 
 
@@ -262,6 +272,23 @@ def _is_checkpoint(path: str) -> bool:
         return False
 
 
+def _is_stage(path: str) -> bool:
+    """Whether ``path`` is a USD stage firesim wrote (not a link; its layer data names firesim)."""
+    if os.path.islink(path) or not os.path.isfile(path):
+        return False
+    from .output import usd
+
+    if path.endswith(".usda"):
+        return usd.is_firesim_stage(path)
+    try:
+        from pxr import Sdf
+
+        layer = Sdf.Layer.OpenAsAnonymous(path)
+        return layer is not None and "firesim" in dict(layer.customLayerData)
+    except Exception:
+        return False
+
+
 def owned(manifest: dict | None):
     """A predicate on paths relative to the run directory: whether firesim wrote that file in
     ``OUTPUT_DIRS`` for the run of ``manifest`` (the files it lists, and the names firesim gives
@@ -283,13 +310,18 @@ def owned(manifest: dict | None):
         name = scene.get("name")
         if isinstance(name, str) and NAME_PATTERN.fullmatch(name):
             n = re.escape(name)
+            pats += [rf"blender/{n}_\d{{4,}}\.png", rf"blender/{n}\.blend"]  # firesim blender's renders and .blend
             pats += [rf"vdb/{n}_\d{{4,}}\.vdb", rf"render/{n}_\d{{4,}}\.png", rf"render/{n}\.mp4",
-                     rf"render/{n}\.mp4\.part\.mp4", rf"plots/{n}_curves\.png"]
+                     rf"render/{n}\.mp4\.part\.mp4", rf"plots/{n}_curves\.png",
+                     # firesim render --compare: NAME_vs_OTHER_0001.png, NAME_vs_OTHER.mp4
+                     rf"render/{n}_vs_[A-Za-z0-9_-]{{1,64}}_\d{{4,}}\.png",
+                     rf"render/{n}_vs_[A-Za-z0-9_-]{{1,64}}\.mp4(\.part\.mp4)?"]
         solids = scene.get("solids")
         for s in solids if isinstance(solids, dict) else ():
             if isinstance(s, str) and NAME_PATTERN.fullmatch(s):
                 e = re.escape(s)
-                pats += [rf"meshes/{e}/{e}_\d{{4,}}\.(ply|vtp)", rf"meshes/{e}\.vtp\.series"]
+                pats += [rf"meshes/{e}/{e}_\d{{4,}}\.(ply|vtp|usdc)", rf"meshes/{e}\.vtp\.series",
+                         rf"meshes/{e}/{e}_manifest\.usda"]
     rx = re.compile("|".join(f"(?:{p})" for p in pats)) if pats else None
 
     def test(rel: str) -> bool:
@@ -426,6 +458,8 @@ class Runner:
         foreign = foreign_files(out, previous)
         if os.path.lexists(self.checkpoint_path) and previous is None and not _is_checkpoint(self.checkpoint_path):
             foreign.append(CHECKPOINT)
+        foreign += [n for n in STAGE_FILES if os.path.lexists(os.path.join(out, n))
+                    and not _is_stage(os.path.join(out, n))]
         if foreign:
             raise RunError(f"--force: {out} holds files that firesim did not write: {_listing(foreign)}; "
                            f"--force removes only firesim's own files: move these away or choose another --out", 2)
@@ -450,7 +484,7 @@ class Runner:
                         os.rmdir(d)
                     except OSError:  # not empty: a folder of the user's stays
                         pass
-            for name in (MANIFEST, CHECKPOINT):
+            for name in (MANIFEST, CHECKPOINT) + STAGE_FILES:
                 p = os.path.join(out, name)
                 if os.path.isfile(p) and not os.path.islink(p):
                     os.remove(p)
@@ -699,51 +733,91 @@ class Runner:
 
     # -- files ------------------------------------------------------------------------------------
     def _write_files(self, index: int) -> dict:
+        """The frame's files: the VDB, the meshes and, where usd-core is installed, each solid's
+        mesh clip and the run's USD stage (``output/usd.py``), each written atomically."""
         out = self.scene.output
         files = {"vdb": None, "meshes": {}}
         if index % out.every != 0 and index != self.frames:
             return files
         name = frame_name(self.scene, index)
+        t = self.sim.time
+        coupler = self.sim.coupler
+        surfaces = {}
+
+        def surface(sname):  # the deformed world surface, once per solid and frame
+            if sname not in surfaces:
+                surfaces[sname] = coupler.world_surface(sname, t)
+            return surfaces[sname]
+
         if out.vdb and out.grids:
+            from . import __version__
             from .output import vdb
 
             fields = self.sim.fields()
             fog = {g: fields[g] for g in out.grids if g in ("density", "temperature", "flame", "fuel")}
             vel = fields["velocity"] if "velocity" in out.grids else None
             level_sets = {}
-            if "levelset" in out.grids and self.sim.coupler is not None:
-                for sname in self.sim.bodies:
-                    level_sets[sname] = self.sim.coupler.world_level_set(sname)
-            if "char" in out.grids and self.sim.coupler is not None:
+            if "levelset" in out.grids and coupler is not None:
+                for sname in self.sim.bodies:  # LEVEL_SET NAME, at the solid's own cell size
+                    level_sets[sname] = coupler.world_level_set(sname, surface(sname))
+            if "char" in out.grids and coupler is not None:
                 for sname in self.sim.bodies:  # FOG_VOLUME char_NAME [0..1], beside the level set NAME
-                    fog[f"char_{sname}"] = self.sim.coupler.world_char(sname)
+                    fog[f"char_{sname}"] = coupler.world_char(sname, t)
             rel = os.path.join("vdb", name + ".vdb")
             path = self._path(rel)
+            meta = {"scene": self.scene.name, "frame": int(index), "time": float(t),
+                    "fps": float(self.scene.time.fps), "firesim_version": __version__}
             with self._writing(path):
-                vdb.write_frame(path, self.sim.grid.origin, self.sim.grid.dx, fog, vel, level_sets)
+                vdb.write_frame(path, self.sim.grid.origin, self.sim.grid.dx, fog, vel, level_sets,
+                                backgrounds={"temperature": float(self.scene.domain.ambient_temperature)},
+                                metadata=meta)
             files["vdb"] = rel
-        if out.mesh_format and self.sim.coupler is not None:
+        usd = _usd_module()
+        if out.mesh_format and coupler is not None:
             from .output import meshes
 
             for sname in self.sim.bodies:
-                verts, faces, temp, char = self.sim.coupler.world_mesh(sname)
+                s = surface(sname)
                 entry = {}
                 for fmt in out.mesh_format:
                     rel = os.path.join("meshes", sname, f"{sname}_{index:04d}.{fmt}")
                     path = self._path(rel)
                     with self._writing(path):
-                        meshes.write_mesh(path, verts, faces, temp, char)
+                        meshes.write_mesh(path, s.vertices, s.faces, s.temperature, s.char, s.velocity, time=t)
                     entry[fmt] = rel
+                if usd is not None:
+                    rel = usd.clip_path(sname, index)
+                    path = self._path(rel)
+                    with self._writing(path):
+                        usd.write_mesh_clip(path, sname, index, s.vertices, s.faces, s.temperature, s.char,
+                                            s.velocity)
+                    entry["usdc"] = rel
                 files["meshes"][sname] = entry
                 if "vtp" in entry:
                     series = [(os.path.relpath(f["files"]["meshes"][sname]["vtp"], "meshes"), f["time"])
-                              for f in self.manifest["frames"]
-                              if f.get("files", {}).get("meshes", {}).get(sname, {}).get("vtp")]
-                    series.append((os.path.relpath(entry["vtp"], "meshes"), self.sim.time))
+                              for f in self.manifest["frames"] if f.get("index") != index
+                              and f.get("files", {}).get("meshes", {}).get(sname, {}).get("vtp")]
+                    series.append((os.path.relpath(entry["vtp"], "meshes"), t))
                     path = self._path(os.path.join("meshes", f"{sname}.vtp.series"))
                     with self._writing(path):
                         meshes.write_series(path, series)
+        if usd is not None and (files["vdb"] or files["meshes"]):
+            for sname in files["meshes"]:
+                self._path(usd.manifest_path(sname))  # confined, as every path written
+            path = self._path(usd.STAGE)
+            frames = [f for f in self.manifest["frames"] if f.get("index") != index]
+            frames.append({"index": index, "time": t, "files": files})
+            with self._writing(path):
+                usd.write_stage(self.out_dir, self.manifest, frames)
         return files
+
+
+def _usd_module():
+    """``sim.output.usd`` where usd-core (pxr) is importable, else None (the run writes no stage;
+    ``firesim usd`` makes it later)."""
+    from .output import usd
+
+    return usd if usd.available() else None
 
 
 def _jsonable(x):

@@ -126,6 +126,7 @@ class SolidBody:
     char = _state_array("char")
     gas_flame = _state_array("gas_flame")
     gas_velocity = _state_array("gas_velocity")
+    surface_up = _state_array("surface_up")
 
     def __init__(self, shape: ShapeSpec, material: SolidMaterial, cell_size: float,
                  ambient_temperature: float = 293.15, device="cpu", padding_cells: int = 3,
@@ -257,7 +258,8 @@ class SolidBody:
             thermal.pyrolysis_rates(st.temperature, st.phi, st.surface_area, st.char, st.material_id, self._materials,
                                     self.dx, st.pyrolysis_rate, sc.front_area, sc.speed, sc.any_burning, dev)
             if self._flame_on:
-                flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.surface_area,
+                flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.surface_up,
+                                  st.surface_area,
                                   st.material_id,
                                   self._materials, o, self.dx, self._flame_reach, sc.seed_a, sc.seed_b,
                                   sc.flame_cover, dev)

@@ -10,7 +10,9 @@ shortens the attachment length L to ``L / (1 + u L / flame_gas_diffusivity)``: d
 length of opposed-flow flame spread, alpha / u, joined to L where the flow stops; a flow along the
 spread (concurrent) leaves L as it is, its flame lies over the surface as the gas flame. This is
 what makes a match spread slower with its head up (the front descends against the buoyant flow)
-than level. ``thermal.conduct`` applies ``F h_f (T_f - T)``.
+than level. A surface facing down keeps ``flame_underside_share`` of the attachment (its cosine with
+up, ``surface_up``, from the coupling): the buoyant flow lays the flame over the upper side.
+``thermal.conduct`` applies ``F h_f (T_f - T)``.
 
 The distance comes from the jump flooding algorithm (Rong and Tan 2006): every cell keeps the
 position of the nearest anchor it has seen; passes with steps of 2^k, ..., 2, 1 cells (then one more
@@ -76,11 +78,14 @@ def jump(src: wp.array3d[wp.vec3], dst: wp.array3d[wp.vec3], origin: wp.vec3, dx
 
 @wp.kernel
 def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity: wp.array3d[wp.vec3],
-          area: wp.array3d[float], material_id: wp.array3d[wp.int32], materials: wp.array[MaterialParams],
+          surface_up: wp.array3d[float], area: wp.array3d[float], material_id: wp.array3d[wp.int32],
+          materials: wp.array[MaterialParams],
           origin: wp.vec3, dx: float, use_seed: int, out: wp.array3d[float]):
     """The flame's cover of each surface cell: max(gas flame, clamp(1 - d / L, 0, 1)), where the
     reach L = flame_reach / (1 + u flame_reach / alpha) shrinks with the gas speed u toward the
-    nearest anchor (an opposed flow; 0 for a flow along the spread); 0 off the surface."""
+    nearest anchor (an opposed flow; 0 for a flow along the spread), the attachment scaled by
+    1 - (1 - flame_under) max(0, -c) for a surface facing down (c the cosine of its normal with up); 0 off
+    the surface."""
     i, j, k = wp.tid()
     f = float(0.0)
     if area[i, j, k] > 0.0:
@@ -95,7 +100,8 @@ def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity:
                 if d > 0.0 and m.flame_alpha > 0.0:
                     opposed = wp.max(-wp.dot(gas_velocity[i, j, k], r) / d, 0.0)
                     reach = reach / (1.0 + opposed * reach / m.flame_alpha)
-                f = wp.max(f, wp.clamp(1.0 - d / reach, 0.0, 1.0))
+                side = 1.0 - (1.0 - m.flame_under) * wp.max(-surface_up[i, j, k], 0.0)
+                f = wp.max(f, side * wp.clamp(1.0 - d / reach, 0.0, 1.0))
     out[i, j, k] = f
 
 
@@ -113,8 +119,8 @@ def jump_steps(reach: float, dx: float) -> list[int]:
     return steps + [1]
 
 
-def flame_cover(temperature, rate, gas_flame, gas_velocity, area, material_id, materials, origin, dx: float,
-                reach: float, seed_a, seed_b, out, device) -> None:
+def flame_cover(temperature, rate, gas_flame, gas_velocity, surface_up, area, material_id, materials, origin,
+                dx: float, reach: float, seed_a, seed_b, out, device) -> None:
     """The sub-grid flame's cover [0..1] of every surface cell into ``out`` (see the module
     docstring); ``reach`` [m] is the largest attachment length of the body's materials, ``seed_a`` and
     ``seed_b`` vec3 scratch of the grid's shape. Launches only."""
@@ -128,5 +134,5 @@ def flame_cover(temperature, rate, gas_flame, gas_velocity, area, material_id, m
         for st in steps:
             wp.launch(jump, temperature.shape, [src, dst, origin, dx, int(st), nx, ny, nz], device=device)
             src, dst = dst, src
-    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, area, material_id, materials, origin, dx,
-                                         int(bool(steps)), out], device=device)
+    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, surface_up, area, material_id, materials,
+                                         origin, dx, int(bool(steps)), out], device=device)

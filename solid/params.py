@@ -31,7 +31,12 @@ Material model (the kernels in ``solid/thermal.py`` and ``solid/regression.py`` 
   next to the burning zone: the heated length of flame spread theory, de Ris 1969, Quintiere's
   "Fundamentals of Fire Phenomena" ch. 8). The flame spreads because this flux heats the unburnt
   surface next to a burning zone to ignition, which releases fuel the fluid burns; nothing moves
-  a front. h_f = 0 (the default) turns the term off.
+  a front. h_f = 0 (the default) turns the term off. The attachment is the flame's leading edge
+  lying over the surface, and buoyancy decides which side it lies on: the flow it induces lifts the
+  flame off a surface facing down and lays it over one facing up (flame spread along a floor is
+  faster than along a ceiling). ``flame_underside_share`` is the share a surface facing straight down
+  keeps (1, the default: no side preferred); the coupling supplies each cell's cosine between its
+  outward normal in the world (through the FFD and the pose) and up (``SolidState.surface_up``).
 * Pyrolysis rate of a pyrolysis front cell [kg/(m^2 s)], zero at or below
   ``pyrolysis_temperature``; above it
 
@@ -198,6 +203,12 @@ class SolidMaterial:
                                       "L / (1 + u L / alpha), the heated length alpha / u of opposed-flow flame "
                                       "spread; 0: the reach does not depend on the flow", ge=0.0)
     """Gas diffusivity that sets how an opposed flow shortens the flame's reach [m^2/s]."""
+    flame_underside_share: float = _f(1.0, "", "share of the sub-grid flame's attachment that a surface facing "
+                                      "straight down receives (the buoyant flow lifts a flame off the underside "
+                                      "of a burning surface and lays it over the upper side): a surface whose "
+                                      "outward normal makes the cosine c with up gets 1 - (1 - share) max(0, -c) of "
+                                      "it; 1: all faces alike", ge=0.0, le=1.0)
+    """Share of the attachment on a downward-facing surface [0..1]."""
 
     def __post_init__(self):
         check_fields(self)

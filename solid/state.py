@@ -61,6 +61,10 @@ class SolidState:
     gas_velocity: wp.array
     """Coupling input: the gas velocity [m/s] next to each near-surface cell, in the solid's local
     frame (the rigid pose's rotation undone; the FFD's is not); vec3 (nx, ny, nz)."""
+    surface_up: wp.array = None
+    """Coupling input: the cosine [-1..1] between each near-surface cell's outward normal in the world
+    (carried through the FFD and the pose) and up (against gravity); 0 where the coupling sets none
+    (no gravity, or an uncoupled body); float32 (nx, ny, nz)."""
     regressed_since_reinit: float = 0.0
     """Host-side bound of the surface's motion since the last reinitialisation [m] (the fastest
     possible regression times the time stepped); a reinitialisation is due when it reaches dx."""
@@ -79,7 +83,8 @@ class SolidState:
                    surface_area=wp.zeros(shape, **f32), gas_temperature=wp.full(shape, ambient_temperature, **f32),
                    exposure=wp.ones(shape, **f32), material_id=wp.zeros(shape, dtype=wp.int32, device=device),
                    char=wp.zeros(shape, **f32), gas_flame=wp.zeros(shape, **f32),
-                   gas_velocity=wp.zeros(shape, dtype=wp.vec3, device=device))
+                   gas_velocity=wp.zeros(shape, dtype=wp.vec3, device=device),
+                   surface_up=wp.zeros(shape, **f32))
 
 
 @dataclass(eq=False)

@@ -42,7 +42,8 @@ class MaterialParams:
     char_oxidation_rate [kg/(m^2 s)], surface_speed (the charred surface's regression speed:
     ``SolidMaterial.max_surface_speed``) [m/s], flame_h (the sub-grid flame's heat transfer
     coefficient) [W/(m^2 K)], flame_temperature [K], flame_reach (its attachment length) [m] and flame_alpha (the gas
-    diffusivity that sets how an opposed flow shortens it) [m^2/s]."""
+    diffusivity that sets how an opposed flow shortens it) [m^2/s], flame_under (the attachment's share on
+    a surface facing down) [0..1]."""
 
     density: float
     specific_heat: float
@@ -69,6 +70,7 @@ class MaterialParams:
     flame_temperature: float
     flame_reach: float
     flame_alpha: float
+    flame_under: float
 
 
 def material_params(m: SolidMaterial) -> MaterialParams:
@@ -100,6 +102,7 @@ def material_params(m: SolidMaterial) -> MaterialParams:
     s.flame_temperature = m.flame_temperature
     s.flame_reach = m.flame_attachment_length
     s.flame_alpha = m.flame_gas_diffusivity
+    s.flame_under = m.flame_underside_share
     return s
 
 

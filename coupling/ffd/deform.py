@@ -35,6 +35,10 @@ STEP_RESETS = 4
 #: The soft projection of the tets runs in the last this many spring iterations of an update (a
 #: sheet gets at least this many: alone after its relaxation when relax_iterations is smaller).
 LIMIT_ITERATIONS = 8
+#: A sheet update that would break a tet bound first undoes, in this many passes, the fold
+#: increments of the cells whose strips move the failing tets, so that the rest of the sheet keeps
+#: folding; the limiter's all-or-nothing undo remains the guarantee.
+SHEET_REVERT_PASSES = 3
 
 
 def stick_geometric_angle_limit(seg_len: float, width_a: float, width_b: float) -> float:
@@ -345,6 +349,8 @@ class SheetDeformer:
         self.springs = _Springs(lattice)
         self.limiter = LatticeLimiter(lattice, MIN_INNER_EDGE, springs=self.springs,
                                       state=self.state_arrays())
+        self._bad_cell = wp.zeros(lattice.cell_count, dtype=wp.int32, device=self.device)
+        self.revert_passes = SHEET_REVERT_PASSES
 
     def state_arrays(self) -> dict:
         """The arrays that carry this deformer from one update to the next (checkpointed): the
@@ -357,19 +363,35 @@ class SheetDeformer:
         self.lattice.reset()
 
     def update(self, dt: float):
-        """Integrates the fold rates over dt [s], rebuilds, relaxes and limits the lattice."""
-        p = self.params
+        """Integrates the fold rates over dt [s], rebuilds, relaxes and limits the lattice.
+
+        Where the rebuilt lattice breaks a tet bound, ``SHEET_REVERT_PASSES`` passes undo the fold
+        increments of the cells whose strips reach the failing tets' cells and rebuild (launches
+        only: a pass that finds nothing changes nothing); the limiter then undoes the whole update
+        if a bound is still broken."""
+        p, lat, lim = self.params, self.lattice, self.limiter
         if not p.enabled:
             return
-        self.limiter.begin()
-        wp.launch(K.sheet_rate, self.lattice.cell_count,
+        lim.begin()
+        wp.launch(K.sheet_rate, lat.cell_count,
                   [self.faces.face_temperature, self.faces.face_pyrolysis,
-                   self.lattice.normal_axis, float(p.alpha), float(p.beta),
+                   lat.normal_axis, float(p.alpha), float(p.beta),
                    float(p.temperature_threshold), float(p.pyrolysis_threshold),
                    float(p.max_rotation_rate), float(p.max_cell_angle), float(dt), self.amount],
                   device=self.device)
         self.rebuild()
-        self.limiter.apply()
+        nx, ny, _ = lat.dims
+        lim.step.fill_(1.0)
+        for _ in range(self.revert_passes):
+            self._bad_cell.zero_()
+            wp.launch(K.mark_bad_cells, lim.tet_count,
+                      [lim.tets, lat.rest, lim.x_old, lat.deformed, lim.step, float(MIN_VOLUME_RATIO),
+                       lim.min_edge_ratio, self._bad_cell], device=self.device)
+            wp.launch(K.sheet_revert_cells, lat.cell_count,
+                      [self._bad_cell, lim.state_old["amount"], self.amount, nx, ny, lat.cell_count,
+                       lat.normal_axis, float(p.falloff_cells) + 0.5, lim.limited], device=self.device)
+            self.rebuild()
+        lim.apply()
 
     def rebuild(self, relax_iterations=None):
         """Deformed vertices from the accumulated fold amounts alone (eq. 4), then relaxation

@@ -689,3 +689,46 @@ def count_undone(bad: wp.array(dtype=wp.int32), vertex_count: int,
     """limited[0] += vertex_count for an undone update (one thread)."""
     if bad[0] != 0:
         limited[0] = limited[0] + vertex_count
+
+
+@wp.kernel
+def mark_bad_cells(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.vec3),
+                   x_old: wp.array(dtype=wp.vec3), x_new: wp.array(dtype=wp.vec3),
+                   s: wp.array(dtype=float), min_ratio: float, min_edge: float,
+                   bad_cell: wp.array(dtype=wp.int32)):
+    """bad_cell[c] = 1 for every lattice cell c holding a tet that fails ``limited_tet_ok`` (tet
+    5 c + q belongs to cell c)."""
+    t = wp.tid()
+    if not limited_tet_ok(t, tet_v, rest, x_old, x_new, s, min_ratio, min_edge):
+        bad_cell[t / 5] = 1
+
+
+@wp.kernel
+def sheet_revert_cells(bad_cell: wp.array(dtype=wp.int32), old: wp.array(dtype=float),
+                       amount: wp.array(dtype=float), nx: int, ny: int, cell_count: int,
+                       normal_axis: int, reach_cells: float, limited: wp.array(dtype=wp.int32)):
+    """Undo this update's fold increment of every sheet cell whose fold moves a vertex of a cell
+    marked in ``bad_cell``: cell i's strip (``sheet_displace``) moves the vertices less than
+    falloff_cells from its centre across its fold axis, so it reaches cell b when their centres lie
+    less than ``reach_cells`` (falloff_cells + 1/2) apart along i's in-plane axis v. Each undone
+    cell adds its 8 vertices to ``limited``."""
+    i = wp.tid()
+    if amount[i] == old[i]:
+        return
+    p0 = (normal_axis + 1) % 3
+    p1 = (normal_axis + 2) % 3
+    if p1 < p0:
+        tmp = p0
+        p0 = p1
+        p1 = tmp
+    idx = wp.vec3i(i % nx, (i / nx) % ny, i / (nx * ny))
+    va = p1
+    if (idx[p0] + idx[p1]) % 2 == 1:
+        va = p0
+    for b in range(cell_count):
+        if bad_cell[b] != 0:
+            bidx = wp.vec3i(b % nx, (b / nx) % ny, b / (nx * ny))
+            if wp.abs(float(bidx[va] - idx[va])) < reach_cells:
+                amount[i] = old[i]
+                wp.atomic_add(limited, 0, 8)
+                return

@@ -216,7 +216,7 @@ def run_sheet(scene_path: str, overrides, seconds: float, resolution=None, fit_f
     dist = np.hypot(c[..., 0] - local[0], c[..., 1] - local[1])
     ever = np.zeros(body.shape, dtype=bool)
     frames = max(1, int(round(seconds * scene.time.fps)))
-    ts, radius, oop, mass = [], [], [], []
+    ts, radius, oop, oop_mean, mass = [], [], [], [], []
     start = time.perf_counter()
     for _ in range(frames):
         rec = sim.advance_frame()
@@ -224,12 +224,13 @@ def run_sheet(scene_path: str, overrides, seconds: float, resolution=None, fit_f
         ts.append(float(rec["time"]))
         radius.append(float(dist[ever].max()) if ever.any() else 0.0)
         oop.append(rec["solids"][name].get("out_of_plane"))
+        oop_mean.append(rec["solids"][name].get("out_of_plane_mean"))
         mass.append(rec["solids"][name]["mass"])
     wall = time.perf_counter() - start
     speed, win = _fit(np.asarray(ts), np.asarray(radius), fit_from)
     return {"resolution": scene.domain.resolution, "dx": sim.grid.dx, "frames": frames, "wall_s": wall,
-            "solid": name, "time": ts, "front_radius": radius, "out_of_plane": oop, "mass": mass,
-            "front_speed": speed, "min_window_speed": win}
+            "solid": name, "time": ts, "front_radius": radius, "out_of_plane": oop, "out_of_plane_mean": oop_mean,
+            "mass": mass, "front_speed": speed, "min_window_speed": win}
 
 
 def main(argv=None) -> int:
@@ -258,7 +259,8 @@ def main(argv=None) -> int:
                 r = run_sheet(args.scene, args.overrides, args.seconds, res, args.fit_from, args.device)
                 what = (f"sheet front speed {mm_s(r['front_speed'])} mm/s (least over {WINDOW:.0f} s: "
                         f"{mm_s(r['min_window_speed'])})  radius {r['front_radius'][-1] * 1e3:.1f} mm  out of plane "
-                        f"{(r['out_of_plane'][-1] or 0) * 1e3:.1f} mm")
+                        f"{(r['out_of_plane'][-1] or 0) * 1e3:.1f} mm "
+                        f"(mean {(r['out_of_plane_mean'][-1] or 0) * 1e3:.1f})")
             else:
                 r = run_variant(args.scene, args.overrides, args.seconds, res, tilt, args.fit_from, args.device)
                 share = r["max_bend_share"] if r["max_bend_share"] is not None else float("nan")

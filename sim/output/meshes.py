@@ -1,5 +1,8 @@
-"""Solid surface meshes per frame: PLY and VTP with per-vertex ``temperature`` [K] and ``char``
-[0..1], and a ParaView series.
+"""Solid surface meshes per frame: PLY and VTP with per-vertex ``temperature`` [K], ``char``
+[0..1] and ``velocity`` [m/s] (the world velocity of the material point; in PLY the float
+properties ``vx``, ``vy``, ``vz``), the frame's time [s] (VTP: the FieldData array ``TimeValue``,
+as VTK's readers and ParaView use it; PLY: a ``comment time`` line), and a ParaView series.
+Triangles are wound outward (counter-clockwise seen from outside: positive signed volume).
 
 Both formats are written here with Python's own file I/O (VTK's writers, through pyvista, do not
 report a full disk or a file size limit: they crash the process), so a failed write raises
@@ -17,12 +20,15 @@ import numpy as np
 
 from .files import commit, remove_quietly, temp_path_for
 
-#: the per-vertex float arrays of a frame's mesh, in file order
+#: the per-vertex scalar float arrays of a frame's mesh, in file order (then ``velocity``)
 VERTEX_ARRAYS = ("temperature", "char")
+#: the PLY vertex properties of ``velocity`` [m/s]
+VELOCITY_PROPERTIES = ("vx", "vy", "vz")
 
 
-def _arrays(vertices, faces, temperature, char=None):
-    """(V, 3) float64 vertices, (F, 3) int64 faces and name -> (V,) float32 of ``VERTEX_ARRAYS``."""
+def _arrays(vertices, faces, temperature, char=None, velocity=None):
+    """(V, 3) float64 vertices, (F, 3) int64 faces, name -> (V,) float32 of ``VERTEX_ARRAYS`` and
+    (V, 3) float32 velocity."""
     v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     data = {"temperature": np.asarray(temperature, dtype=np.float32).reshape(-1),
@@ -31,14 +37,19 @@ def _arrays(vertices, faces, temperature, char=None):
     for name, a in data.items():
         if len(a) != len(v):
             raise ValueError(f"write_mesh: {name} has {len(a)} values for {len(v)} vertices")
-    return v, f, data
+    vel = (np.zeros((len(v), 3), dtype=np.float32) if velocity is None
+           else np.asarray(velocity, dtype=np.float32).reshape(-1, 3))
+    if len(vel) != len(v):
+        raise ValueError(f"write_mesh: velocity has {len(vel)} values for {len(v)} vertices")
+    return v, f, data, vel
 
 
-def write_mesh(path: str, vertices, faces, temperature, char=None) -> None:
-    """Write a triangle mesh (PLY or VTP by extension) with vertex arrays ``temperature`` [K] and
-    ``char`` [0..1] (None: 0, virgin material), atomically (OSError on a failed write, the
-    temporary file removed)."""
-    v, f, data = _arrays(vertices, faces, temperature, char)
+def write_mesh(path: str, vertices, faces, temperature, char=None, velocity=None, time: float | None = None) -> None:
+    """Write a triangle mesh (PLY or VTP by extension) with vertex arrays ``temperature`` [K],
+    ``char`` [0..1] (None: 0, virgin material) and ``velocity`` [m/s] (None: 0), and the frame's
+    ``time`` [s] (None: none written), atomically (OSError on a failed write, the temporary file
+    removed). The faces are written as given (firesim's are wound outward)."""
+    v, f, data, vel = _arrays(vertices, faces, temperature, char, velocity)
     ext = os.path.splitext(path)[1]
     if ext not in (".ply", ".vtp"):
         raise ValueError(f"write_mesh: {path}: the format is .ply or .vtp")
@@ -46,27 +57,33 @@ def write_mesh(path: str, vertices, faces, temperature, char=None) -> None:
     try:
         with open(tmp, "wb") as fh:
             if ext == ".ply":
-                _write_ply(fh, v, f, data)
+                _write_ply(fh, v, f, data, vel, time)
             else:
-                _write_vtp(fh, v, f, data)
+                _write_vtp(fh, v, f, data, vel, time)
         commit(tmp, path)
     except BaseException:
         remove_quietly(tmp)
         raise
 
 
-def _write_ply(fh, v, f, data):
-    """Binary little-endian PLY with a float property per vertex array (``VERTEX_ARRAYS``)."""
-    props = "".join(f"property float {n}\n" for n in VERTEX_ARRAYS)
+def _write_ply(fh, v, f, data, vel, time):
+    """Binary little-endian PLY with a float property per vertex array (``VERTEX_ARRAYS``, then
+    ``VELOCITY_PROPERTIES``) and the time [s] in a comment."""
+    names = VERTEX_ARRAYS + VELOCITY_PROPERTIES
+    props = "".join(f"property float {n}\n" for n in names)
+    when = f"comment time {float(time)!r} s\n" if time is not None else ""
     header = (
-        "ply\nformat binary_little_endian 1.0\ncomment firesim solid surface, temperature in K, char 0..1\n"
-        f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+        "ply\nformat binary_little_endian 1.0\n"
+        "comment firesim solid surface, position in m, temperature in K, char 0..1, velocity vx vy vz in m/s\n"
+        f"{when}element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
         f"{props}element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
-    vert = np.zeros(len(v), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4")] + [(n, "<f4") for n in VERTEX_ARRAYS])
+    vert = np.zeros(len(v), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4")] + [(n, "<f4") for n in names])
     vert["x"], vert["y"], vert["z"] = v[:, 0], v[:, 1], v[:, 2]
     for n in VERTEX_ARRAYS:
         vert[n] = data[n]
+    for c, n in enumerate(VELOCITY_PROPERTIES):
+        vert[n] = vel[:, c]
     face = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
     face["n"] = 3
     face["i"] = f
@@ -87,22 +104,28 @@ def _vtk_binary(a: np.ndarray) -> bytes:
     return base64.b64encode(header) + base64.b64encode(comp)
 
 
-def _write_vtp(fh, v, f, data):
-    """VTK XML PolyData (``.vtp``): points (Float64), triangles (connectivity and end offsets,
-    Int64) and the vertex arrays (Float32)."""
-    def array(type_, name, a, components=None):
+def _write_vtp(fh, v, f, data, vel, time):
+    """VTK XML PolyData (``.vtp``): the time (FieldData ``TimeValue``, Float64), points (Float64),
+    triangles (connectivity and end offsets, Int64) and the vertex arrays (Float32; ``velocity``
+    with 3 components, VTK's vectors)."""
+    def array(type_, name, a, components=None, extra=""):
         comp = f' NumberOfComponents="{components}"' if components else ""
-        return (f'        <DataArray type="{type_}" Name="{name}"{comp} format="binary">\n          '.encode()
+        return (f'        <DataArray type="{type_}" Name="{name}"{comp}{extra} format="binary">\n          '.encode()
                 + _vtk_binary(a) + b"\n        </DataArray>\n")
 
     offsets = np.arange(1, len(f) + 1, dtype=np.int64) * 3
     out = [b'<?xml version="1.0"?>\n',
            b'<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian" header_type="UInt32" '
-           b'compressor="vtkZLibDataCompressor">\n  <PolyData>\n',
-           f'    <Piece NumberOfPoints="{len(v)}" NumberOfVerts="0" NumberOfLines="0" NumberOfStrips="0" '
-           f'NumberOfPolys="{len(f)}">\n'.encode(),
-           b'      <PointData Scalars="temperature">\n']
+           b'compressor="vtkZLibDataCompressor">\n  <PolyData>\n']
+    if time is not None:
+        out += [b"    <FieldData>\n",
+                array("Float64", "TimeValue", np.array([float(time)], dtype=np.float64), extra=' NumberOfTuples="1"'),
+                b"    </FieldData>\n"]
+    out += [f'    <Piece NumberOfPoints="{len(v)}" NumberOfVerts="0" NumberOfLines="0" NumberOfStrips="0" '
+            f'NumberOfPolys="{len(f)}">\n'.encode(),
+            b'      <PointData Scalars="temperature" Vectors="velocity">\n']
     out += [array("Float32", n, data[n]) for n in VERTEX_ARRAYS]
+    out += [array("Float32", "velocity", vel, 3)]
     out += [b"      </PointData>\n      <Points>\n", array("Float64", "Points", v, 3), b"      </Points>\n",
             b"      <Polys>\n", array("Int64", "connectivity", f.reshape(-1)), array("Int64", "offsets", offsets),
             b"      </Polys>\n    </Piece>\n  </PolyData>\n</VTKFile>\n"]
@@ -115,7 +138,7 @@ def read_ply(path: str):
 
     Returns:
         vertices (V, 3) float64 [m], faces (F, 3) int64, and name -> (V,) float64 of every other
-        vertex property (``temperature``, ``char``; VTK's reader drops them).
+        vertex property (``temperature``, ``char``, ``vx``, ``vy``, ``vz``; VTK's reader drops them).
     """
     with open(path, "rb") as fh:
         data = fh.read()
@@ -154,3 +177,18 @@ def write_series(path: str, entries) -> None:
     except BaseException:
         remove_quietly(tmp)
         raise
+
+
+def ply_time(path: str) -> float | None:
+    """The time [s] a firesim PLY file names in its ``comment time`` line, or None."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    end = head.find(b"end_header")
+    for line in head[:end if end >= 0 else len(head)].decode("ascii", "replace").splitlines():
+        w = line.split()
+        if w[:2] == ["comment", "time"] and len(w) >= 3:
+            try:
+                return float(w[2])
+            except ValueError:
+                return None
+    return None

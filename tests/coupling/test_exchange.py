@@ -152,3 +152,51 @@ def test_lit_volatiles_heat_the_gas_at_the_material_rate(device, tau):
     f = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt / tau)
     np.testing.assert_allclose(T[fed], 300.0 + 500.0 * f, rtol=1e-5)
     np.testing.assert_allclose(T[~fed & (sim.fluid.solid.numpy() <= 0.5)], 300.0)
+
+
+@pytest.mark.parametrize("gravity,bend", [((0.0, -9.81, 0.0), False), ((0.0, 0.0, -9.81), False),
+                                          ((0.0, -9.81, 0.0), True)])
+def test_surface_up_is_the_world_normals_cosine_with_up(device, gravity, bend):
+    """The coupling tells each near-surface cell of a match the cosine between its outward normal in
+    the world and up (against the scene's gravity): the straight stick's top face (local +y) reads
+    +1 with gravity along -y, its bottom -1, its sides 0; with gravity along -z the local +z face is
+    the top. Bent into a quarter circle (the head pointing up), the head's +x end face turns up while
+    the tail's stays sideways: the normal is carried through the FFD.
+
+    Catches: the cosine taken in local space (no FFD, no pose), against gravity instead of up (sign),
+    or a fixed up axis."""
+    sim = Simulation(match_scene(device, ignition={}, domain={
+        "size": [0.06, 0.0325, 0.0325], "origin": [-0.00625, -0.01625, -0.01625], "resolution": 24,
+        "gravity": list(gravity)}))
+    cs = sim.coupler.solids["match"]
+    if bend:
+        _bend_lattice(cs, math.pi / 2)
+    sim.coupler.pre_fluid(0.01, 0.0)
+    sim.coupler._sample_heat(cs)
+    body = cs.body
+    up = body.surface_up.numpy()
+    phi = body.phi.numpy()
+    c = body.cell_centers()
+    dx = body.dx
+    shell = (phi < 0.0) & (phi > -dx)  # the solid's outermost cells
+    ax = 1 if gravity[1] != 0.0 else 2
+    other = 3 - ax
+    mid = shell & (c[..., 0] > 0.005) & (c[..., 0] < 0.02)  # the stick, away from both ends
+    side_extent = np.abs(c[..., other])
+    # 4 x 4 cells across the 2 mm stick: the middle two of each face
+    top = mid & (c[..., ax] > 0.0) & (side_extent < dx)
+    bottom = mid & (c[..., ax] < 0.0) & (side_extent < dx)
+    side = mid & (np.abs(c[..., ax]) < dx) & (side_extent > dx)
+    assert top.sum() > 0 and bottom.sum() > 0 and side.sum() > 0
+    if not bend:
+        assert up[top].min() > 0.9 and up[bottom].max() < -0.9
+        assert np.abs(up[side]).max() < 0.1
+    else:
+        # the head end (local +x face) points up in the bent world; the tail end's face points along -x
+        end = shell & (c[..., 0] > c[..., 0][phi < 0].max() - 0.5 * dx) & (np.abs(c[..., 1]) < dx) & \
+            (np.abs(c[..., 2]) < dx)
+        tail = shell & (c[..., 0] < c[..., 0][phi < 0].min() + 0.5 * dx) & (np.abs(c[..., 1]) < dx) & \
+            (np.abs(c[..., 2]) < dx)
+        assert end.sum() > 0 and tail.sum() > 0
+        assert up[end].mean() > 0.8
+        assert np.abs(up[tail]).max() < 0.2

@@ -41,6 +41,8 @@ def without_limiter(deformer):
     deformer.limiter.apply = lambda: None
     deformer.limiter.project = lambda *args, **kw: None
     deformer.limiter.relax = lambda *args, **kw: None
+    if hasattr(deformer, "revert_passes"):
+        deformer.revert_passes = 0      # the sheet's per-cell undo is part of the limiter
     return deformer
 
 
@@ -337,3 +339,38 @@ def test_a_lattice_that_cannot_be_kept_valid_stops_the_run_naming_solid_and_fram
     m = json.load(open(tmp_path / "bad" / "run.json"))
     assert m["status"] == "failed" and [f["index"] for f in m["frames"]] == [1]
     assert "solid 'match'" in m["error"] and "frame 2" in m["error"]
+
+
+def test_sheet_held_at_one_cell_keeps_folding_elsewhere(device):
+    """One cell folded until the limiter holds it, then a second cell far across the sheet heated
+    too: each update undoes the held cell's fold step (it would break a tet bound) but keeps the far
+    cell's, whose strip does not reach the failing tets, so the sheet keeps folding behind a burn
+    front instead of freezing at the first bound; the lattice stays valid throughout.
+
+    Catches: a limiter that undoes the whole update whenever one tet fails (the far cell then never
+    folds), or a per-cell undo that lets the held cell go on (a tet bound broken)."""
+    lat = Lattice((0.0, 0.0, 0.0), (W, W, TH), kind="auto", sheet_dims=(8, 8), device=device)
+    faces = FaceMap(lat)
+    d = SheetDeformer(lat, faces, FFDParams(relax_iterations=16, alpha=1.0e-3))
+    held, far = lat.cell_index(3, 3, 0), lat.cell_index(7, 7, 0)  # both even parity: strips along x
+    t = np.full((lat.cell_count, 6), 300.0)
+    t[held, 4], t[held, 5] = 900.0, 600.0
+    faces.set_faces(t, np.zeros((lat.cell_count, 6)))
+    for _ in range(60):
+        d.update(0.05)
+    assert d.limiter.read_limited() > 0                 # the held cell reached a bound
+    a_held = d.amount.numpy()[held]
+    assert 0.2 < a_held < math.pi / 4
+    t[far, 4], t[far, 5] = 900.0, 600.0
+    faces.set_faces(t, np.zeros((lat.cell_count, 6)))
+    worst_ratio, worst_edge = np.inf, np.inf
+    for _ in range(20):
+        d.update(0.05)
+        ratio, edge = host_quality(lat)
+        worst_ratio, worst_edge = min(worst_ratio, ratio.min()), min(worst_edge, edge)
+    amount = d.amount.numpy()
+    # 0.3 rad/s for 0.05 s an update: the far cell folds freely (0.015 a step) until its own fold
+    # meets a bound of the thin lattice (about 0.135 rad); an all-or-nothing undo leaves it at 0
+    assert amount[far] > 0.1
+    assert amount[held] == pytest.approx(a_held, abs=1e-6)
+    assert worst_ratio > MIN_VOLUME_RATIO and worst_edge >= MIN_INNER_EDGE

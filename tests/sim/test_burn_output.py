@@ -65,7 +65,7 @@ def test_meshes_carry_char(burn_run):
     files = m["frames"][0]["files"]["meshes"]["match"]
     vtp = pv.read(os.path.join(out, files["vtp"]))
     verts, faces, arrays = read_ply(os.path.join(out, files["ply"]))
-    assert set(arrays) == {"temperature", "char"}
+    assert set(arrays) == {"temperature", "char", "vx", "vy", "vz"}
     assert len(verts) == vtp.n_points > 0 and len(faces) == vtp.n_cells
     assert np.allclose(verts, vtp.points, atol=1e-7)
     assert "char" in vtp.point_data and "temperature" in vtp.point_data
@@ -99,7 +99,7 @@ def test_vdb_char_grid(burn_run):
     files = runner._write_files(1)
     grids = read_grids(os.path.join(out, files["vdb"]), shape)
     char, meta = grids["char_match"]
-    phi = grids["match"][0]  # the solid's world level set, same grid
+    phi = runner.sim.coupler.solids["match"].world_phi.numpy()  # the solid's level set on the fluid grid
     dx = m["grid"]["dx"]
     assert meta["voxel_size"] == pytest.approx((dx, dx, dx))
     inside, outside = phi < -0.25 * dx, phi > 0.25 * dx

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from sim.cli import main
+from sim.output import usd
 from sim.runner import LOCK, RunError, RunLock, Runner
 from sim.scene import load_scene
 
@@ -29,6 +30,7 @@ PLUME = os.path.join(ROOT, "scenes", "plume.toml")
 MATCH = os.path.join(ROOT, "scenes", "match_bend.toml")
 PAPER = os.path.join(ROOT, "scenes", "paper_crumple.toml")
 TINY = ["domain.resolution=12", "time.frames=3", "time.max_substeps=1"]
+STAGE = ["run.usda"] if usd.available() else []  # the run's USD stage, written where usd-core is installed
 
 
 def cli(capsys, *args, scene=PLUME, sets=TINY, command="run"):
@@ -151,7 +153,7 @@ def test_force_removes_firesims_files_only(copy_of, capsys):
     (copy_of / "notes.txt").write_text("mine, beside firesim's folders")
     code, err = cli(capsys, "--out", copy_of, "--force", "--frames", "1")
     assert code == 0, err
-    assert tree(copy_of) == ["checkpoint.npz", "notes.txt", "run.json", "vdb/plume_0001.vdb"]
+    assert tree(copy_of) == sorted(["checkpoint.npz", "notes.txt", "run.json", "vdb/plume_0001.vdb"] + STAGE)
     assert (copy_of / "notes.txt").read_text() == "mine, beside firesim's folders"
 
 
@@ -194,7 +196,7 @@ def test_a_second_run_into_a_locked_directory_exits_2_naming_the_holder(tmp_path
     assert open(out / LOCK).read().startswith(f"{holder.pid} ")  # stale: its process is dead
     code, err = cli(capsys, "--out", out, "--frames", "1")
     assert code == 0, err
-    assert tree(out) == ["checkpoint.npz", "run.json", "vdb/plume_0001.vdb"]
+    assert tree(out) == sorted(["checkpoint.npz", "run.json", "vdb/plume_0001.vdb"] + STAGE)
 
 
 def test_the_lock_is_held_for_the_runs_life_in_the_same_process_too(tmp_path):

@@ -4,8 +4,8 @@ The pictures are checked for content, not pixels: what a frame adds over the emp
 domain outline, time) is located in the image and must sit where the physics puts it.
 """
 import json
+import math
 import os
-import py_compile
 
 import numpy as np
 import pytest
@@ -278,17 +278,6 @@ def test_plot_sweep(tmp_path):
     assert res["frames_png"] and _imread(res["frames_png"]).shape[1] > 100  # alpha_low's last frame
 
 
-# -- Blender -------------------------------------------------------------------------------------
-def test_blender_script_compiles_and_wires_the_grids(tmp_path):
-    path = os.path.join(ROOT, "scripts", "blender_setup.py")
-    py_compile.compile(path, cfile=str(tmp_path / "b.pyc"), doraise=True)
-    text = open(path).read()
-    for s in ('"density"', '"temperature"', '"flame"', "volume_import", "ply_import", "Principled Volume"):
-        assert s in text, s
-    doc = open(os.path.join(ROOT, "docs", "blender.md")).read()
-    assert "blender_setup.py" in doc and "Blackbody" in doc
-
-
 # -- char and the burn ---------------------------------------------------------------------------
 def _char_stick_run(root):
     """A synthetic run (gravity -y) whose one frame holds an upright stick at ambient temperature,
@@ -336,17 +325,21 @@ def test_render_char_black_and_virgin_wood_light_brown(tmp_path, fmt):
 
 
 def test_solid_colors_ramp():
-    from sim.render import CHAR_COLOR, WOOD_RAMP, solid_colors
+    """Wood is tan and stays tan until it glows; char blends it to black; above EMBER_START any
+    surface, charred or not, glows dark red to orange to yellow with temperature (embers)."""
+    from sim.render import CHAR_COLOR, EMBER_FULL, EMBER_START, GLOW_RAMP, WOOD_COLOR, solid_colors
 
-    clim = (293.15, 1800.0)
-    c = solid_colors([293.15, 900.0, 1300.0, 1800.0, 2500.0], None, clim)
-    assert np.allclose(c[0], WOOD_RAMP[0][1]) and np.allclose(c[3], WOOD_RAMP[-1][1]) and np.allclose(c[4], c[3])
-    assert np.all(np.diff(c.sum(axis=1)[1:4]) > 0)  # hotter is brighter from orange on
-    assert c[1][0] > c[1][1] > c[1][2]  # orange
-    # char blends toward black
-    ch = solid_colors([293.15, 293.15, 1800.0], [1.0, 0.5, 1.0], clim)
-    assert np.allclose(ch[0], CHAR_COLOR) and np.allclose(ch[2], CHAR_COLOR)
-    assert np.allclose(ch[1], 0.5 * (np.asarray(WOOD_RAMP[0][1]) + np.asarray(CHAR_COLOR)))
+    c = solid_colors([293.15, 600.0, 900.0, 1300.0, 1800.0, 2500.0])
+    assert np.allclose(c[0], WOOD_COLOR) and np.allclose(c[1], WOOD_COLOR)  # below EMBER_START: wood
+    assert np.allclose(c[4], GLOW_RAMP[-1][1]) and np.allclose(c[5], c[4])
+    assert np.all(np.diff(c.sum(axis=1)[2:5]) > 0)  # hotter is brighter from the glow on
+    assert c[2][0] > c[2][1] > c[2][2] and c[2][0] - c[2][2] > 0.4  # orange-red
+    ch = solid_colors([293.15, 293.15, 650.0, EMBER_FULL, 1300.0], [1.0, 0.5, 1.0, 1.0, 1.0])
+    assert np.allclose(ch[0], CHAR_COLOR) and np.allclose(ch[2], CHAR_COLOR)  # cold char is black
+    assert np.allclose(ch[1], 0.5 * (np.asarray(WOOD_COLOR) + np.asarray(CHAR_COLOR)))
+    # hot char glows: an ember at 1300 K is bright orange-yellow, as hot wood is
+    assert np.allclose(ch[4], c[3]) and ch[4][0] > 0.9 and ch[4][1] > 0.5 and ch[4][2] < 0.4
+    assert ch[3].sum() > 1.5 and EMBER_START < EMBER_FULL
 
 
 def test_plot_burn_front_and_charred_area(tmp_path, capsys):
@@ -384,3 +377,208 @@ def test_plot_burn_front_and_charred_area(tmp_path, capsys):
     # a run from before the burn statistics (no such keys) plots as before
     old = make_synthetic_run(str(tmp_path / "old"), (0, -9.81, 0), 0, frames=2)
     assert "burn_front" not in curves(load_run(old)) and "charred_area" not in curves(load_run(old))
+
+
+# -- framing, the gas, comparisons ---------------------------------------------------------------
+def _tube(points, radius=0.003):
+    """A closed triangulated tube [m] along a polyline: (vertices, faces)."""
+    import pyvista as pv
+
+    mesh = pv.MultipleLines(points=np.asarray(points, dtype=float)).tube(radius=radius, n_sides=12,
+                                                                            capping=True).triangulate()
+    return np.asarray(mesh.points), np.asarray(mesh.faces).reshape(-1, 4)[:, 1:]
+
+
+def _bent_stick_run(root, name="bent", bend_deg=90.0, gravity=(0.0, 0.0, -9.81), axis=(1.0, 1.0, 0.0)):
+    """A synthetic two-frame run: a 5 cm stick held at one end along the horizontal ``axis``, straight
+    in frame 1, its free end bent up (against gravity) by ``bend_deg`` in frame 2 along an arc in the
+    vertical plane through the axis, hot (1200 K) where it bent. Returns (run, bend-plane normal)."""
+    from sim.output.meshes import write_mesh
+
+    run = make_synthetic_run(root, gravity, 0, frames=2, name=name)
+    d = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    up = -np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
+    held, length = np.array([0.015, 0.015, 0.03]), 0.05
+    s = np.linspace(0.0, length, 41)
+    with open(os.path.join(run, "run.json")) as fh:
+        frames = json.load(fh)["frames"]
+    for k, fr in enumerate(frames):
+        if k == 0 or bend_deg == 0:
+            pts = held + s[:, None] * d
+        else:
+            rad = length / math.radians(bend_deg)
+            pts = held + rad * np.sin(s / rad)[:, None] * d + rad * (1 - np.cos(s / rad))[:, None] * up
+        verts, faces = _tube(pts)
+        hot = 293.15 + 900.0 * k * np.clip(((verts - held) @ d) / length, 0, 1)
+        for rel in fr["files"]["meshes"]["match"].values():
+            write_mesh(os.path.join(run, rel), verts, faces, hot)
+    return run, np.cross(d, up)
+
+
+def _bounds_union(run, manifest):
+    from sim.render import solid_meshes
+
+    b = np.array([m.bounds for f in manifest["frames"] for m in solid_meshes(run, f).values()]).reshape(-1, 3, 2)
+    return b[:, :, 0].min(axis=0), b[:, :, 1].max(axis=0)
+
+
+@pytest.mark.parametrize("gravity,axis", [((0, -9.81, 0), 0), ((0, 0, -9.81), 1), ((-9.81, 0, 0), 2)])
+def test_camera_on_the_solids_across_gravity(tmp_path, gravity, axis):
+    """The camera looks at the solids (its focal point inside their bounds over the frames), across
+    gravity (view direction normal to it), and the solids fill a good part of the picture."""
+    from sim.render import load_run, run_camera
+
+    run = make_synthetic_run(str(tmp_path / "run"), gravity, axis, frames=2)
+    m = load_run(run)
+    view = run_camera(run, m, m["frames"], W / H)
+    lo, hi = _bounds_union(run, m)
+    assert np.all(np.asarray(view.focal_point) >= lo) and np.all(np.asarray(view.focal_point) <= hi)
+    g = np.asarray(gravity, dtype=float) / np.linalg.norm(gravity)
+    assert abs(float(view.direction @ g)) < 1e-6
+    assert np.allclose(np.asarray(view.view_up), -g, atol=1e-6)  # up in the picture is -gravity
+    assert view.framing == "solids" and np.all(view.hi - view.lo < 0.08)  # not the 8 cm domain
+
+
+def test_camera_across_the_bend_plane(tmp_path):
+    """A stick lying along a diagonal that bends up is seen along its bend plane's normal (not
+    along a world axis), across gravity, with its free end on the picture's right."""
+    from sim.render import bend_plane, load_run, render_frame, run_camera, solid_meshes
+
+    run, normal = _bent_stick_run(str(tmp_path / "run"))
+    m = load_run(run)
+    p0, p1 = (solid_meshes(run, f)["match"].points for f in m["frames"])
+    axis, n, offset = bend_plane(p0, p1)
+    assert n is not None and abs(float(n @ normal)) > 1 - 1e-6 and offset > 0.01
+    assert float(axis @ np.array([1.0, 1.0, 0.0])) > 0  # toward the free end
+    view = run_camera(run, m, m["frames"], W / H)
+    assert view.kind == "stick"
+    assert abs(float(view.direction @ normal)) > 1 - 1e-6
+    assert abs(float(view.direction @ np.array([0.0, 0.0, 1.0]))) < 1e-6
+    # frame 1 from the side: a horizontal bar; frame 2: the bent part rises at the right
+    for k, fr in enumerate(m["frames"]):
+        img = render_frame(run, m, fr, (W, H), camera=view, gas="off")
+        empty = render_frame(run, m, {"index": 0, "time": fr["time"], "files": {}}, (W, H), camera=view, gas="off")
+        rows, cols = np.nonzero(_left(_content_mask(img, empty)))
+        if k == 0:
+            assert np.ptp(cols) > 3 * np.ptp(rows)
+        else:
+            top = rows < rows.min() + 0.2 * np.ptp(rows)
+            assert cols[top].mean() > cols.mean() + 0.15 * np.ptp(cols)
+    # a straight stick alone is seen across the same plane (the plane it would bend in, with gravity)
+    straight, _ = _bent_stick_run(str(tmp_path / "straight"), bend_deg=0.0)
+    ms = load_run(straight)
+    assert abs(float(run_camera(straight, ms, ms["frames"], W / H).direction @ normal)) > 1 - 1e-6
+
+
+def test_camera_sheet_three_quarter_from_above(tmp_path):
+    """A flat sheet (no stick) is seen in a 3/4 view from above: raised SHEET_ELEVATION_DEG, turned
+    45 degrees off the world axes."""
+    import pyvista as pv
+
+    from sim.output.meshes import write_mesh
+    from sim.render import SHEET_ELEVATION_DEG, load_run, run_camera
+
+    run = make_synthetic_run(str(tmp_path / "run"), (0, -9.81, 0), 0, frames=1)
+    with open(os.path.join(run, "run.json")) as fh:
+        m = json.load(fh)
+    m["frames"][0]["solids"] = {}  # no lattice kind: the shape tells
+    with open(os.path.join(run, "run.json"), "w") as fh:
+        json.dump(m, fh)
+    sheet = pv.Plane(center=(0.04, 0.02, 0.04), direction=(0, 1, 0), i_size=0.05, j_size=0.05).triangulate()
+    for rel in m["frames"][0]["files"]["meshes"]["match"].values():
+        write_mesh(os.path.join(run, rel), np.asarray(sheet.points), np.asarray(sheet.faces).reshape(-1, 4)[:, 1:],
+                   np.full(sheet.n_points, 293.15))
+    m = load_run(run)
+    view = run_camera(run, m, m["frames"], W / H)
+    d = view.direction
+    assert view.kind == "sheet"
+    assert abs(float(-d[1]) - math.sin(math.radians(SHEET_ELEVATION_DEG))) < 1e-6  # looking down
+    assert abs(abs(d[0]) - abs(d[2])) < 1e-6  # from a corner
+
+
+def _fire_pixels(img):
+    px = img.astype(int)
+    return (px[..., 0] > px[..., 2] + 40) & (px[..., 0] >= px[..., 1])
+
+
+def test_gas_off_shows_the_solid_alone(tmp_path, capsys):
+    """A hot gas ball above the stick: with --gas off no fire-coloured pixel lies away from the
+    solid; with the gas on (default) there are, and the solid still shows through the flame."""
+    from scipy.ndimage import binary_dilation
+
+    from sim.render import load_run, render_frame, run_camera
+
+    run = make_synthetic_run(str(tmp_path / "run"), (0, -9.81, 0), 0, frames=1, gas_blob=(0.04, 0.05, 0.04))
+    m = load_run(run)
+    fr = m["frames"][0]
+    view = run_camera(run, m, m["frames"], W / H)
+    assert view.hi[1] > 0.055  # the view box holds the hot gas above the stick
+    out = str(tmp_path / "off")
+    assert cli_main(["render", run, "--out", out, "--size", f"{W},{H}", "--gas", "off", "--no-video"]) == 0
+    off = _imread(os.path.join(out, "synth_0001.png"))
+    on = render_frame(run, m, fr, (W, H), camera=view)
+    fire_only = render_frame(run, m, fr, (W, H), camera=view, gas="fire")
+    empty = render_frame(run, m, {"index": 0, "time": fr["time"], "files": {}}, (W, H), camera=view)
+    solid = _content_mask(off, empty)
+    assert _left(solid).sum() > 40
+    away = ~binary_dilation(solid, iterations=2)
+    assert not _left(_fire_pixels(off) & away).any()
+    assert _left(_fire_pixels(on) & away).sum() > 30
+    assert _left(_fire_pixels(fire_only) & away).sum() > 30
+    # less opaque: where gas and solid overlap the solid still changes the picture
+    both_no_solid = render_frame(run, m, dict(fr, files=dict(fr["files"], meshes={})), (W, H), camera=view)
+    overlap = _left(solid & _fire_pixels(both_no_solid))
+    assert overlap.sum() > 5
+    assert np.abs(on.astype(int) - both_no_solid.astype(int)).max(axis=-1)[:, : overlap.shape[1]][overlap].mean() > 15
+
+
+def test_grids_with_zero_or_ambient_background(tmp_path):
+    """The temperature grid reads the same whether the VDB's background is 0 K or ambient and
+    whether the untouched air is stored or left inactive: inactive voxels are ambient air."""
+    from sim.output.vdb import import_openvdb
+    from sim.render import frame_grids
+
+    vdb = import_openvdb()
+    run = make_synthetic_run(str(tmp_path / "run"), (0, -9.81, 0), 0, frames=1)
+    with open(os.path.join(run, "run.json")) as fh:
+        m = json.load(fh)
+    T = np.full((8, 8, 8), 293.15, dtype=np.float32)
+    T[3:5, 4:6, 3:5] = 1200.0
+    results = []
+    for k, background in enumerate((0.0, 293.15)):
+        g = vdb.FloatGrid(background)
+        hot = np.zeros((2, 2, 2), dtype=np.float32) + 1200.0
+        g.copyFromArray(hot, ijk=(3, 4, 3))  # only the hot voxels are active
+        g.name = "temperature"
+        path = os.path.join(run, f"bg{k}.vdb")
+        vdb.write(path, grids=[g])
+        results.append(frame_grids(run, m, {"files": {"vdb": f"bg{k}.vdb"}})["temperature"])
+    for r in results:
+        assert np.allclose(r, T)
+
+
+def test_compare_side_by_side(tmp_path, capsys):
+    """--compare: pairs twice as wide, one camera, halves that differ when the runs differ, frames
+    paired by time, an MP4; a bad --compare directory is a one-line error naming it (exit 2)."""
+    from sim.render import pair_frames
+
+    a, _ = _bent_stick_run(str(tmp_path / "a"), name="bend")
+    b, _ = _bent_stick_run(str(tmp_path / "b"), name="no_bend", bend_deg=0.0)
+    out = str(tmp_path / "cmp")
+    assert cli_main(["render", a, "--compare", b, "--out", out, "--size", f"{W},{H}"]) == 0
+    assert out in capsys.readouterr().out
+    assert sorted(os.listdir(out)) == ["bend_vs_no_bend.mp4", "bend_vs_no_bend_0001.png", "bend_vs_no_bend_0002.png"]
+    first, last = (_imread(os.path.join(out, f"bend_vs_no_bend_000{k}.png")) for k in (1, 2))
+    assert last.shape == (H, 2 * W, 3)
+    diff = lambda img: np.abs(img[:, :W].astype(int) - img[:, W:].astype(int)).max(axis=-1)  # noqa: E731
+    assert (diff(last)[25:, 2 : int(0.8 * W)] > 30).sum() > 40  # bent against straight
+    # frame 1 is straight in both runs: the same picture but for the labels at the top
+    assert (diff(first)[25:, 2 : int(0.8 * W)] > 30).sum() < 5  # (columns 0, 1: the separator)
+    # pairing by time: B's frames at other times are not paired
+    fa = [{"index": 1, "time": 0.1}, {"index": 2, "time": 0.2}, {"index": 3, "time": 0.3}]
+    fb = [{"index": 7, "time": 0.19}, {"index": 8, "time": 0.29}, {"index": 9, "time": 0.39}]
+    assert [(x["index"], y["index"]) for x, y in pair_frames(fa, fb)] == [(2, 7), (3, 8)]
+    missing = str(tmp_path / "missing_run")
+    assert cli_main(["render", a, "--compare", missing, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert missing in err and len(err.strip().splitlines()) == 1

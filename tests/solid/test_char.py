@@ -166,3 +166,34 @@ def test_jump_steps_cover_the_reach():
     assert jump_steps(0.0, DX) == []
     steps = jump_steps(0.003, DX)  # 12 cells
     assert steps == [16, 8, 4, 2, 1, 1] and sum(steps[:-1]) >= math.ceil(0.003 / DX)
+
+
+@pytest.mark.parametrize("share", [1.0, 0.25])
+def test_flame_attachment_underside_share(device, share):
+    """The same burning stick, its surface cells told (as the coupling would) that they face up
+    (cosine +1), sideways (0) or down (-1) by the sign of their local y: the attachment a cell
+    facing down receives is ``flame_underside_share`` of what the same cell would get facing up;
+    sideways and upward faces keep all of it; share 1 treats all faces alike.
+
+    Catches: the share ignored, applied to upward faces, its sense reversed (1 - share), or applied
+    to the gas flame's own cover."""
+    mat = SolidMaterial(flame_heat_transfer_coefficient=40.0, flame_attachment_length=0.003,
+                        flame_underside_share=share)
+    covers = {}
+    for facing in (1.0, 0.0, -1.0):
+        b = SolidBody(ShapeSpec(kind="box", size=(0.01, 0.001, 0.001)), mat, DX, device=device)
+        x = b.cell_centers()[..., 0]
+        hot = x > 0.003
+        b.temperature.assign(np.where(hot, 800.0, 293.15).astype(np.float32))
+        b.gas_flame.assign(np.where(hot, 0.1, 0.0).astype(np.float32))
+        b.surface_up.fill_(facing)
+        b.step(1.0e-4)
+        covers[facing] = b.scratch.flame_cover.numpy()
+        surf = b.surface_area.numpy() > 0
+        cold = surf & ~hot
+    up, side, down = covers[1.0], covers[0.0], covers[-1.0]
+    assert up[cold].max() > 0.5
+    np.testing.assert_array_equal(side, up)
+    np.testing.assert_allclose(down[cold], share * up[cold], rtol=1e-6, atol=1e-7)
+    # the gas flame's own cover (0.1 on the burning part) is not scaled
+    np.testing.assert_allclose(down[surf & hot], np.maximum(up[surf & hot] * share, 0.1), atol=1e-6)
