@@ -7,7 +7,7 @@ import pytest
 from sim.bench.spread import run_sheet, run_variant
 
 SCENE = "scenes/match_bend.toml"
-FAST = ["domain.resolution=16"]
+FAST = ["domain.resolution=16", "time.max_dt=0.002"]  # 3.75 mm cells and make demo's 2 ms step
 
 
 @pytest.fixture(scope="module")
