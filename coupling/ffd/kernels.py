@@ -304,6 +304,16 @@ def sheet_rate(face_t: wp.array(dtype=float), face_p: wp.array(dtype=float), nor
     amount[c] = wp.clamp(amount[c] + r * dt, -max_amount, max_amount)
 
 
+@wp.func
+def sheet_plane_axes(normal_axis: int):
+    """The sheet's two in-plane lattice axes (p0 < p1) for its normal axis."""
+    p0 = (normal_axis + 1) % 3
+    p1 = (normal_axis + 2) % 3
+    if p1 < p0:
+        return p1, p0
+    return p0, p1
+
+
 @wp.kernel
 def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float), nx: int,
                    ny: int, cell_count: int, normal_axis: int, lat_lo: wp.vec3,
@@ -320,12 +330,7 @@ def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float),
     """
     vid = wp.tid()
     x = rest[vid]
-    p0 = (normal_axis + 1) % 3
-    p1 = (normal_axis + 2) % 3
-    if p1 < p0:
-        tmp = p0
-        p0 = p1
-        p1 = tmp
+    p0, p1 = sheet_plane_axes(normal_axis)
     n_hat = axis_unit(normal_axis)
     disp = wp.vec3(0.0)
     for c in range(cell_count):
@@ -715,12 +720,7 @@ def sheet_revert_cells(bad_cell: wp.array(dtype=wp.int32), old: wp.array(dtype=f
     i = wp.tid()
     if amount[i] == old[i]:
         return
-    p0 = (normal_axis + 1) % 3
-    p1 = (normal_axis + 2) % 3
-    if p1 < p0:
-        tmp = p0
-        p0 = p1
-        p1 = tmp
+    p0, p1 = sheet_plane_axes(normal_axis)
     idx = wp.vec3i(i % nx, (i / nx) % ny, i / (nx * ny))
     va = p1
     if (idx[p0] + idx[p1]) % 2 == 1:
