@@ -86,6 +86,9 @@ class CoupledSolid:
         """Lattice vertices outside the fluid domain, counted by ``Coupler.stats`` (int32, (1,))."""
         self.rest_lattice_world = None
         self.set_pose(0.0)
+        self.frame_pose = self.pose.at(0.0)
+        """(R, t) of the pose at the start of the current frame (a free pose's host copy: igniters
+        take the world into its local frame with it)."""
         self.rest_lattice_world = self.lattice_world()
         self.state = CoupledSolidState(deformed=lat.deformed, previous_vertices=self.previous_vertices,
                                        vertex_velocity=self.vertex_velocity, fuel_injected=self.fuel_injected,
@@ -95,6 +98,10 @@ class CoupledSolid:
     def set_pose(self, t: float) -> None:
         """Upload the pose at time t (host -> device copies only; no host read)."""
         self.device_pose.upload(t)
+
+    def refresh_frame_pose(self) -> None:
+        """``frame_pose`` from the device pose (a host read, once per frame)."""
+        self.frame_pose = (self.pose_R.numpy()[0].astype(float), self.pose_v.numpy()[0].astype(float))
 
     def lattice_world(self) -> np.ndarray:
         """(V, 3) lattice vertices in world space [m] (host read)."""
@@ -112,7 +119,7 @@ class Coupler:
         device: Warp device.
     """
 
-    def __init__(self, port: FluidPort, bodies: dict, configs: dict, device):
+    def __init__(self, port: FluidPort, bodies: dict, configs: dict, device, rigid=None):
         if not isinstance(port, FluidPort):
             raise ValueError(f"Coupler.port must be a fluid.FluidPort (FluidSolver.port), got {type(port).__name__}")
         self.port = port
@@ -137,22 +144,75 @@ class Coupler:
         #: 0 between substeps (scratch: written and reset inside the substep)
         self.lit_temperature = wp.zeros(g.shape, dtype=float, device=device)
         self.lit_fraction = wp.zeros(g.shape, dtype=float, device=device)
+        self.free = [name for name, cs in self.solids.items() if cs.pose.kind == "free"]
+        """Names of the solids whose pose is ``free`` (rigid bodies, ``self.rigid``)."""
+        self.rigid = None
+        """``solid.rigid.RigidWorld`` of the free solids (None without any)."""
+        if self.free:
+            from solid.params import RigidParams
+
+            self.rigid = self._rigid_world(rigid if rigid is not None else RigidParams())
 
     substeps = property(lambda self: self.state.substeps, lambda self, n: setattr(self.state, "substeps", int(n)),
                         doc="Substeps run so far (``state.substeps``).")
 
+    def _rigid_world(self, params):
+        """The ``RigidWorld`` of the free solids, each starting at its pose with the mass properties
+        of its rest state (the first substep recomputes them) and one collision box per lattice cell."""
+        from solid.rigid import RigidWorld
+
+        specs = []
+        for name in self.free:
+            cs = self.solids[name]
+            body = cs.body
+            m = body.mass.numpy()
+            idx = np.argwhere(m > 0)
+            w = m[m > 0]
+            x = np.asarray(body.origin, dtype=float) + (idx + 0.5) * float(body.dx)
+            mass = float(w.sum())
+            com = (w[:, None] * x).sum(axis=0) / mass if mass > 0 else np.zeros(3)
+            r = x - com
+            inertia = (w[:, None, None] * ((r * r).sum(axis=1)[:, None, None] * np.eye(3)
+                                           - r[:, :, None] * r[:, None, :])).sum(axis=0)
+            inertia += np.eye(3) * float((w * float(body.dx) ** 2 / 6.0).sum())
+            lat = cs.proxy.lattice
+            cv = lat.cell_vertices()
+            rest = lat.deformed.numpy()
+            centres = rest[cv].mean(axis=1)
+            half = np.tile(0.5 * np.asarray(lat.cell_size, dtype=float), (len(centres), 1))
+            R, t = cs.pose.at(0.0)
+            v, wv = cs.pose.velocity(0.0)
+            specs.append({"name": name, "R": R, "t": t, "velocity": v, "angular_velocity": wv, "mass": mass,
+                          "com": com, "inertia": inertia, "boxes": (half, centres)})
+        g = self.port.grid
+        lo = np.asarray(g.origin, dtype=float)
+        hi = lo + float(g.dx) * np.asarray(g.shape, dtype=float)
+        world = RigidWorld(specs, params, self.port.gravity, (lo, hi), self.device)
+        for name in self.free:
+            world.sync(name, self.solids[name].pose_R, self.solids[name].pose_v)
+        return world
+
     def states(self) -> dict:
-        """name -> state of the coupler ("coupling") and of each coupled solid ("coupling:NAME")."""
+        """name -> state of the coupler ("coupling"), of each coupled solid ("coupling:NAME") and of
+        the free solids' rigid bodies ("rigid", when there are any)."""
         out = {"coupling": self.state}
         out.update({f"coupling:{name}": cs.state for name, cs in self.solids.items()})
+        if self.rigid is not None:
+            out["rigid"] = self.rigid.state
         return out
 
     def restored(self) -> None:
         """After a checkpoint restored the states: refresh what is derived from them (the deformed
-        tets and their BVH from the lattice; the poses at the restored time)."""
+        tets and their BVH from the lattice; the poses at the restored time, a free solid's from its
+        rigid body)."""
         for cs in self.solids.values():
             cs.proxy.tetmap.update()
         self.upload_poses(self.state.time)
+        self._sync_free()
+
+    def _sync_free(self) -> None:
+        for name in self.free:
+            self.rigid.sync(name, self.solids[name].pose_R, self.solids[name].pose_v)
 
     # -- the substep ------------------------------------------------------------------------------
     def upload_poses(self, t: float, scripted_only: bool = False) -> None:
@@ -161,6 +221,8 @@ class Coupler:
         were uploaded at construction and never change."""
         self.state.time = t
         for cs in self.solids.values():
+            if cs.pose.kind == "free":  # the rigid body owns its device pose
+                continue
             if not scripted_only or cs.pose.kind == "scripted":
                 cs.set_pose(t)
 
@@ -203,7 +265,44 @@ class Coupler:
             out += [("heat", lambda cs=cs: self._sample_heat(cs)),
                     ("solid", lambda cs=cs: cs.body.step(dt)),  # reinitialises its level set itself
                     ("fuel_ffd", lambda cs=cs: self._inject_and_deform(cs, dt))]
+        if self.rigid is not None:
+            out.append(("rigid", lambda: self._rigid_step(dt)))
         return out
+
+    def _rigid_step(self, dt: float) -> None:
+        """The free solids' rigid motion over dt (``coupling.rigid``, ``solid.rigid``): mass
+        properties from the burnt and bent solid, the gas's pressure and drag, collision boxes on the
+        lattice, the Newton step, the device poses."""
+        from . import rigid as KR
+
+        rw = self.rigid
+        f = self.port
+        nx, ny, nz = self._f_shape
+        rw.begin()
+        for b, name in enumerate(self.free):
+            cs = self.solids[name]
+            body = cs.body
+            lat = cs.proxy.lattice
+            wp.launch(KR.mass_moments, body.phi.size,
+                      [*self._solid_grid(body), body.mass, *self._forward_args(cs), b, rw.mass_moments],
+                      device=self.device)
+            lnx, lny, _ = lat.dims
+            wp.launch(KR.box_transforms, lat.cell_count, [lat.deformed, lnx, lny, rw.shape_start[b],
+                                                          rw.shape_transform], device=self.device)
+            if rw.params.gas_force:
+                if f.pressure is not None:
+                    wp.launch(KR.pressure_force, nx * ny * nz,
+                              [self._f_origin, self._f_dx, nx, ny, nz, f.solid, cs.world_phi, f.pressure,
+                               cs.pose_v, b, rw.force_moments], device=self.device)
+                if rw.params.drag_coefficient > 0.0:
+                    wp.launch(KR.drag_force, body.phi.size,
+                              [*self._solid_grid(body), body.phi, body.surface_area, self.gas_offset,
+                               *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx,
+                               f.u, f.v, f.w, 0.5 * float(f.air_density) * float(rw.params.drag_coefficient),
+                               b, rw.force_moments], device=self.device)
+        rw.finish()
+        rw.step(dt)
+        self._sync_free()
 
     @staticmethod
     def _solid_grid(body) -> tuple:
@@ -249,7 +348,10 @@ class Coupler:
         ignition happens before the solid bends), holds the solid at least at ``temperature`` [K]."""
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         for cs in self.solids.values():
-            R, t = cs.pose.at(0.0) if cs.pose.kind != "scripted" else cs.pose.at(self.state.time)
+            if cs.pose.kind == "free":  # the pose as the last frame left it (read once per frame)
+                R, t = cs.frame_pose
+            else:
+                R, t = cs.pose.at(0.0) if cs.pose.kind != "scripted" else cs.pose.at(self.state.time)
             local = (corners - t) @ R  # R^T (x - t) for each corner
             cs.body.apply_hot_region(local.min(axis=0), local.max(axis=0), temperature)
 
@@ -266,7 +368,12 @@ class Coupler:
         """Fastest solid surface motion [m/s] (host read; for the CFL substep count)."""
         best = 0.0
         for cs in self.solids.values():
-            v, w = cs.pose.velocity(t)
+            if cs.pose.kind == "free":  # once per frame: the rigid body's motion now (host read)
+                cs.refresh_frame_pose()
+                pv = cs.pose_v.numpy()
+                v, w = pv[1].astype(float), pv[2].astype(float)
+            else:
+                v, w = cs.pose.velocity(t)
             lat = cs.proxy.lattice.deformed.numpy()
             reach = float(np.linalg.norm(lat - lat.mean(axis=0), axis=1).max()) if len(lat) else 0.0
             vel = cs.vertex_velocity.numpy()
@@ -316,14 +423,18 @@ class Coupler:
                         "lattice_min_edge_ratio": q["min_edge_ratio"], "lattice_tets": q["tets"],
                         "lattice_limited_vertices": q["limited_vertices"],
                         "lattice_outside_domain": self.lattice_outside_domain(name)})
+            rec["rigid"] = None
             solids[name] = rec
+        if self.rigid is not None:
+            for name, r in self.rigid.stats().items():
+                solids[name]["rigid"] = r
         return {"fuel_injected_total": total, "solids": solids}
 
     def _pose_at(self, cs, t):
         """(pose_R, pose_v) device arrays of ``cs``'s pose at time ``t`` [s] (output only: a fresh
         copy, so the substep's own pose arrays are left alone); None: the pose the last substep
         uploaded."""
-        if t is None:
+        if t is None or cs.pose.kind == "free":  # a free pose exists only as the device's current one
             return cs.pose_R, cs.pose_v
         dp = DevicePose(cs.pose, self.device)
         dp.upload(float(t))
@@ -456,6 +567,15 @@ def signed_volume(vertices, faces) -> float:
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
+def rest_lattice_now(cs: CoupledSolid) -> np.ndarray:
+    """(V, 3) world positions [m] of the undeformed lattice that the bend measures compare with: the
+    rest lattice at the start, or, for a free solid (a rigid body that moves), the rest lattice
+    under its current pose, so that they measure the deformation and not the flight."""
+    if cs.pose.kind == "free":
+        return cs.device_pose.world(cs.proxy.lattice.rest_np)
+    return cs.rest_lattice_world
+
+
 def stick_centres(cs: CoupledSolid, lattice_world: np.ndarray):
     """(current, rest) world centres [m] of a stick lattice's N + 1 cross-sections, tail to head,
     each (N + 1, 3): the mean of the section's vertices."""
@@ -466,7 +586,7 @@ def stick_centres(cs: CoupledSolid, lattice_world: np.ndarray):
     nx, ny, nz = lat.dims
     coords = np.stack([idx % (nx + 1), (idx // (nx + 1)) % (ny + 1), idx // ((nx + 1) * (ny + 1))], axis=1)
     layer = coords[:, ax]
-    rest = np.asarray(cs.rest_lattice_world)
+    rest = np.asarray(rest_lattice_now(cs))
     return (np.stack([lattice_world[layer == s].mean(axis=0) for s in range(n + 1)]),
             np.stack([rest[layer == s].mean(axis=0) for s in range(n + 1)]))
 
@@ -482,7 +602,7 @@ def bend_measures(cs: CoupledSolid, lattice_world: np.ndarray, up: np.ndarray) -
             # how far the sheet has left its plane: its vertices' displacement along the rest normal,
             # the largest (the corner that lifts most) and the mean over the lattice's vertices (evenly
             # spread over the sheet: it grows with the folded area)
-            rest = cs.rest_lattice_world
+            rest = rest_lattice_now(cs)
             normal = np.zeros(3)
             normal[lat.normal_axis] = 1.0
             R = cs.pose_R.numpy()[0]

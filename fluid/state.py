@@ -133,3 +133,7 @@ class FluidPort:
     """Solid occupancy [0..1], (nx, ny, nz): written."""
     solid_velocity: wp.array
     """Solid velocity [m/s], vec3 (nx, ny, nz): written."""
+    pressure: wp.array = None
+    """Pressure of the last projection [Pa], (nx, ny, nz): read (the gas's force on free solids)."""
+    air_density: float = 1.2
+    """Density of the ambient air [kg/m^3] (the free solids' drag)."""

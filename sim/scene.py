@@ -21,7 +21,7 @@ from typing import Optional
 from coupling.ffd.params import FFDParams
 from fluid.grid import BOUNDARY_KINDS, FACES
 from fluid.params import DEFAULT_AMBIENT_TEMPERATURE, DEFAULT_GRAVITY, FluidParams
-from solid.params import ShapeSpec, SolidMaterial
+from solid.params import RigidParams, ShapeSpec, SolidMaterial
 from solid.pose import HELD_ENDS, POSE_KINDS
 
 from .schema import MAX_NESTING, NAME_PATTERN, NAME_RULE, SceneError, build, locate, nesting_error, text_nesting_error
@@ -138,7 +138,8 @@ class Keyframe:
 class PoseConfig:
     """Rigid placement of a solid's local frame in the world: x_world = R x_local + t."""
 
-    kind: str = _f("fixed", "", "fixed, held (fixed, and the FFD lattice is anchored at held_end), or scripted",
+    kind: str = _f("fixed", "", "fixed, held (fixed, and the FFD lattice is anchored at held_end), scripted, or "
+                   "free (a rigid body: gravity, the gas and contacts move it; see [rigid])",
                    choices=list(POSE_KINDS))
     position: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "m", "world position of the local origin")
     rotation: tuple[float, float, float, float] = _f((1.0, 0.0, 0.0, 0.0), "deg",
@@ -146,8 +147,15 @@ class PoseConfig:
     held_end: str = _f("tail", "", "for kind = held: the end that is held (tail is local x = 0)",
                        choices=list(HELD_ENDS))
     keyframes: list[Keyframe] = _f([], "", "for kind = scripted: keyframes, linear in position, slerp in rotation")
+    velocity: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "m/s", "for kind = free: initial velocity of the "
+                                              "centre of mass", ge=-1.0e3, le=1.0e3)
+    angular_velocity: tuple[float, float, float] = _f((0.0, 0.0, 0.0), "rad/s", "for kind = free: initial angular "
+                                                      "velocity, world axes", ge=-1.0e4, le=1.0e4)
 
     def __post_init__(self):
+        for key in ("velocity", "angular_velocity"):
+            if self.kind != "free" and any(v != 0.0 for v in getattr(self, key)):
+                raise ValueError(f"{key}: an initial velocity is for kind = free (this pose is {self.kind!r})")
         if self.kind == "scripted" and len(self.keyframes) < 1:
             raise ValueError("keyframes: a scripted pose needs at least one keyframe")
         ax = self.rotation[:3]
@@ -275,6 +283,8 @@ class Scene:
     solids: dict[str, SolidConfig] = _f({}, "", "the burning solids, keyed by name")
     ignition: dict[str, IgnitionConfig] = _f({}, "", "hot regions, keyed by name")
     burner: dict[str, BurnerConfig] = _f({}, "", "gas burners, keyed by name")
+    rigid: RigidParams = field(default_factory=RigidParams, metadata={"unit": "", "doc": "contacts and forces of the "
+                                                                      "solids whose pose is free"})
     output: OutputConfig = field(default_factory=OutputConfig, metadata={"unit": "", "doc": ""})
 
     # not part of the file: where the scene came from

@@ -95,7 +95,7 @@ class Simulation:
                 except ValueError as e:  # a shape the solid refuses (a mesh, a grid too large)
                     raise SceneError(str(e), path=("solids", name, "shape"), source=scene.source) from None
             check_solid_work(scene, self.bodies)
-            self.coupler = Coupler(self.fluid.port, self.bodies, scene.solids, device=self.device)
+            self.coupler = Coupler(self.fluid.port, self.bodies, scene.solids, device=self.device, rigid=scene.rigid)
         self.time = 0.0
         self.frame = 0
         self.substeps_total = 0

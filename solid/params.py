@@ -76,6 +76,7 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
+from typing import Optional
 
 PYROLYSIS_LAWS = ("linear", "arrhenius")
 SHAPE_KINDS = ("match", "sheet", "box", "cylinder", "sphere", "mesh")
@@ -377,3 +378,40 @@ class ShapeSpec:
         if self.kind == "sheet":
             return sheet_cell_size(self.thickness, cell_size, self.min_cells_across)
         return float(cell_size)
+
+
+@dataclass
+class RigidParams:
+    """Contact and forcing of the solids whose pose is ``free`` (the rigid-body part of the solid
+    module, ``solid.rigid``); a scene without free solids ignores them.
+
+    A free solid is a rigid body whose mass, centre of mass and inertia come from its remaining mass
+    at every substep (so they change as it burns). Gravity is the scene's vector. The gas pushes it
+    by the pressure on the fluid faces around its resolved cells and by a sub-grid normal drag on
+    each surface cell, ``0.5 rho_air C_d (u_rel . n) |u_rel . n| n A`` (``drag_coefficient`` C_d per
+    wetted face: a thin plate broadside to the flow gets 2 C_d on its frontal area). Contacts
+    (Newton's collision pipeline and XPBD solver) are against the ground plane, the domain's walls
+    and the other free solids, each solid's collision shape being one box per FFD lattice cell that
+    follows the lattice's deformation."""
+
+    ground_height: Optional[float] = _f(None, "m", "height of the ground plane along up (against gravity) "
+                                        "from the world origin: the plane {x : x . up = ground_height}; null: no "
+                                        "ground")
+    walls: bool = _f(True, "", "the six faces of the fluid domain are walls for the free solids (they stay "
+                     "inside the simulated gas)")
+    friction: float = _f(0.5, "1", "Coulomb friction coefficient of every contact (wood on wood about 0.4-0.5)",
+                         ge=0.0, le=10.0)
+    restitution: float = _f(0.1, "1", "coefficient of restitution of every contact (0: no bounce)", ge=0.0, le=1.0)
+    drag_coefficient: float = _f(0.6, "1", "sub-grid normal drag coefficient per wetted face (0: only the "
+                                 "resolved pressure force of the gas)", ge=0.0, le=100.0)
+    gas_force: bool = _f(True, "", "the gas pushes the free solids (pressure and drag); false: only gravity "
+                         "and contacts move them")
+    substeps: int = _f(4, "", "rigid-body steps per coupled substep", ge=1, le=1000)
+    iterations: int = _f(8, "", "XPBD constraint iterations per rigid-body step", ge=1, le=1000)
+    contact_gap: float = _f(5.0e-4, "m", "contact detection distance: shapes closer than this make contacts",
+                            gt=0.0, le=1.0)
+    min_mass: float = _f(1.0e-9, "kg", "floor of a free solid's mass and the scale of its inertia's floor, so "
+                         "a solid that has burnt (almost) away stays a well-posed body", gt=0.0)
+
+    def __post_init__(self):
+        check_fields(self)

@@ -6,11 +6,14 @@ Kinds:
     end that coupling anchors in the FFD lattice.
   * ``"scripted"``: keyframes (time [s], position [m], rotation); position is linear in time, rotation
     is slerped; before the first and after the last keyframe the pose holds still.
+  * ``"free"``: a rigid body (``solid.rigid``): ``position``, ``rotation``, ``velocity`` (of its centre
+    of mass [m/s]) and ``angular_velocity`` [rad/s, world axes] are its state at t = 0; from then on
+    the rigid-body solver moves it on the device, and this host object knows only the start.
 
 A rotation is given as ``(axis_x, axis_y, axis_z, angle_deg)`` (the scene's convention), as a mapping
 ``{"axis": (x, y, z), "angle": deg}`` or ``{"quaternion": (w, x, y, z)}``, or as a 3x3 matrix.
-All of this is host math: the pose depends on time only. A free-falling rigid body is not
-implemented.
+All of this is host math: a fixed, held or scripted pose depends on time only; a free pose's
+motion lives in ``DevicePose`` (written by ``solid.rigid.RigidWorld``).
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-POSE_KINDS = ("fixed", "held", "scripted")
+POSE_KINDS = ("fixed", "held", "scripted", "free")
 HELD_ENDS = ("tail", "head")
 
 
@@ -130,7 +133,7 @@ class Pose:
     """
 
     def __init__(self, kind: str = "fixed", position=(0.0, 0.0, 0.0), rotation=None, held_end: str = "tail",
-                 keyframes: Sequence = ()):
+                 keyframes: Sequence = (), velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0)):
         if kind not in POSE_KINDS:
             raise ValueError(f"pose kind {kind!r} is not one of {list(POSE_KINDS)}")
         if held_end not in HELD_ENDS:
@@ -141,6 +144,15 @@ class Pose:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise ValueError(f"position {position!r} must be 3 finite numbers [m]")
         q = parse_rotation(rotation)
+        self.initial_velocity = np.zeros(3)
+        self.initial_angular_velocity = np.zeros(3)
+        for name, val in (("velocity", velocity), ("angular_velocity", angular_velocity)):
+            a = np.asarray(val if val is not None else (0.0, 0.0, 0.0), dtype=np.float64)
+            if a.shape != (3,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} {val!r} must be 3 finite numbers")
+            if kind != "free" and np.any(a != 0.0):
+                raise ValueError(f"{name}: an initial velocity is for kind = free (this pose is {kind!r})")
+            setattr(self, "initial_" + name, a)
         if kind == "scripted":
             if len(keyframes) < 1:
                 raise ValueError("keyframes: a scripted pose needs at least one keyframe")
@@ -166,7 +178,9 @@ class Pose:
         ``keyframes`` (e.g. sim's ``PoseConfig``)."""
         return cls(kind=_get(spec, "kind", "fixed"), position=_get(spec, "position", (0.0, 0.0, 0.0)),
                    rotation=_get(spec, "rotation"), held_end=_get(spec, "held_end", "tail"),
-                   keyframes=_get(spec, "keyframes", ()) or ())
+                   keyframes=_get(spec, "keyframes", ()) or (),
+                   velocity=_get(spec, "velocity", (0.0, 0.0, 0.0)),
+                   angular_velocity=_get(spec, "angular_velocity", (0.0, 0.0, 0.0)))
 
     def _segment(self, t: float):
         ts = self.times
@@ -192,7 +206,10 @@ class Pose:
     def velocity(self, t: float):
         """(linear velocity of the local origin [m/s], angular velocity [rad/s]) at time ``t``, both world
         vectors; zero outside the keyframes and for fixed/held poses. At a keyframe time the segment
-        that starts there is used."""
+        that starts there is used. A free pose gives its initial velocities (those of the centre of
+        mass, which the rigid-body solver turns into the origin's)."""
+        if self.kind == "free":
+            return self.initial_velocity.copy(), self.initial_angular_velocity.copy()
         i, j, _ = self._segment(float(t))
         if i == j:
             return np.zeros(3), np.zeros(3)
