@@ -498,6 +498,7 @@ def _check_scene(scene: Scene, text, source):
         if not any(_box_overlaps(lo, hi, dlo, dhi) for lo, hi in boxes):
             raise error(f"the solid (world box {_fmt_box(*boxes[0])} m) lies entirely outside the domain "
                         f"{_fmt_box(dlo, dhi)} m", ("solids", name, "pose", "position"))
+    _check_rigid(scene, error)
     for name, ig in scene.ignition.items():
         lo = [c - s / 2 for c, s in zip(ig.center, ig.size)]
         hi = [c + s / 2 for c, s in zip(ig.center, ig.size)]
@@ -507,6 +508,30 @@ def _check_scene(scene: Scene, text, source):
                              path=path, source=source, line=locate(text, path))
     for name, b in scene.burner.items():
         _check_burner(scene, name, b, text, source)
+
+
+def _check_rigid(scene: Scene, error) -> None:
+    """The ground plane needs a gravity to lie across, and a free solid must start above it (the
+    corners of its posed local bounds)."""
+    gh = scene.rigid.ground_height
+    if gh is None:
+        return
+    g = scene.domain.gravity
+    gn = math.sqrt(sum(c * c for c in g))
+    if gn == 0.0:
+        raise error("the ground plane lies across gravity ({x : x . up = ground_height}, up = -gravity), and "
+                    "domain.gravity is zero", ("rigid", "ground_height"))
+    up = [-c / gn for c in g]
+    for name, cfg in scene.solids.items():
+        if cfg.pose.kind != "free":
+            continue
+        lo, hi = solid_world_boxes(scene, name, cfg)[0]
+        corners = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        lowest = min(sum(c * u for c, u in zip(p, up)) for p in corners)
+        if lowest < gh:
+            raise error(f"the free solid starts {gh - lowest:.4g} m below the ground plane (its lowest point is at "
+                        f"{lowest:.4g} m along up, the ground at rigid.ground_height = {gh:g} m): place it above",
+                        ("solids", name, "pose", "position"))
 
 
 def scene_warnings(scene: Scene, frames: Optional[int] = None) -> list:

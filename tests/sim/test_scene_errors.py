@@ -168,3 +168,53 @@ def test_cuda_device_without_a_gpu_is_a_clear_error(tmp_path, capsys):
     assert not out.exists()
     code, _, err = run_cli(["validate", PLUME, "--set", 'device="gpu"'], capsys)
     assert code == 2 and "device 'gpu' is not cpu, cuda or cuda:N" in err
+
+
+FREE_MATCH = """
+    [domain]
+    size = [0.06, 0.06, 0.03]
+    origin = [-0.0075, -0.03, -0.015]
+    resolution = 16
+    gravity = {gravity}
+    [rigid]
+    ground_height = {ground}
+    [solids.m.shape]
+    kind = "match"
+    length = 0.045
+    head_radius = 0.0
+    [solids.m.pose]
+    kind = "{kind}"
+    position = [0.0, {y}, 0.0]
+    {extra}
+"""
+
+
+def free_match(tmp_path, gravity="[0.0, -9.81, 0.0]", ground="-0.02", kind="free", y="0.0", extra=""):
+    return write(tmp_path, FREE_MATCH.format(gravity=gravity, ground=ground, kind=kind, y=y, extra=extra))
+
+
+def test_free_match_validates(tmp_path, capsys):
+    code, out, err = run_cli(["validate", free_match(tmp_path)], capsys)
+    assert code == 0, err
+
+
+def test_ground_without_gravity_is_refused_naming_the_key(tmp_path, capsys):
+    p = free_match(tmp_path, gravity="[0.0, 0.0, 0.0]")
+    code, out, err = run_cli(["validate", p], capsys)
+    assert code == 2 and out == ""
+    assert "s.toml:8: rigid.ground_height" in err and "domain.gravity is zero" in err
+
+
+def test_free_solid_below_the_ground_is_refused(tmp_path, capsys):
+    # the 2 mm stick centred at y = -0.0205 reaches down to -0.0215, 1.5 mm below the ground at -0.02
+    p = free_match(tmp_path, y="-0.0205")
+    code, out, err = run_cli(["validate", p], capsys)
+    assert code == 2 and out == ""
+    assert "solids.m.pose.position" in err and "below the ground plane" in err and "0.0015 m" in err
+
+
+def test_initial_velocity_is_only_for_free_poses(tmp_path, capsys):
+    p = free_match(tmp_path, kind="fixed", extra="velocity = [0.0, 1.0, 0.0]")
+    code, out, err = run_cli(["validate", p], capsys)
+    assert code == 2 and out == ""
+    assert "solids.m.pose" in err and "an initial velocity is for kind = free" in err
