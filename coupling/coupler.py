@@ -84,6 +84,14 @@ class CoupledSolid:
         self.aabb = wp.zeros(2, dtype=wp.vec3, device=device)
         self.outside = wp.zeros(1, dtype=wp.int32, device=device)
         """Lattice vertices outside the fluid domain, counted by ``Coupler.stats`` (int32, (1,))."""
+        self.parts = 1
+        """Connected parts of the solid's material at the last ``Coupler.decompose``."""
+        self.detached_mass = 0.0
+        """Mass [kg] of the parts other than the heaviest that stayed (at least the minimum part mass)."""
+        self.residue = None
+        """Scratch of ``Coupler.decompose``: the residue [kg] each released cell gives the smoke."""
+        self.residue_released = wp.zeros(1, dtype=wp.float64, device=device)
+        """Residue of released parts put into the gas's smoke so far [kg], float64 (1,)."""
         self.rest_lattice_world = None
         self.set_pose(0.0)
         self.frame_pose = self.pose.at(0.0)
@@ -92,6 +100,7 @@ class CoupledSolid:
         self.rest_lattice_world = self.lattice_world()
         self.state = CoupledSolidState(deformed=lat.deformed, previous_vertices=self.previous_vertices,
                                        vertex_velocity=self.vertex_velocity, fuel_injected=self.fuel_injected,
+                                       residue_released=self.residue_released,
                                        deformer=self.proxy.deformer.state_arrays())
         """What a checkpoint saves of this solid's coupling (``coupling.state.CoupledSolidState``)."""
 
@@ -364,6 +373,46 @@ class Coupler:
                 nx, ny, nz, tm.tet_vertices, tm.rest_inv, tm.rest_x0, lat.deformed)
 
     # -- once per frame ---------------------------------------------------------------------------
+    def decompose(self, min_part_mass: float, dt: float) -> None:
+        """Decomposition, once per frame (``solid.decompose``): each solid's material is labelled by
+        connected part; every part lighter than ``min_part_mass`` [kg] other than the heaviest is
+        released to the gas, its fuel gas (``fuel_yield`` of its burnable share) into the fuel as
+        pyrolysis fuel is (``inject_fuel``, with ``dt`` [s] the substep's for the volatiles' heating) and
+        the rest into the smoke, booked as lost mass; the solid's books and the fuel books stay
+        closed. Heavier parts stay with the solid (``parts`` and ``detached_mass`` in ``stats``)."""
+        from solid import decompose as D
+
+        f = self.port
+        nx, ny, nz = self._f_shape
+        for cs in self.solids.values():
+            body = cs.body
+            parts = D.find_parts(body)
+            masses = list(parts.masses.items())
+            cs.parts = parts.count
+            cs.detached_mass = float(sum(m for _, m in masses[1:] if m >= min_part_mass))
+            release = [lab for lab, m in masses[1:] if m < min_part_mass]
+            if not release:
+                continue
+            if cs.residue is None:
+                cs.residue = wp.zeros(body.shape, dtype=float, device=self.device)
+            flags = D.release_parts(body, parts, release, cs.residue)
+            wp.launch(K.inject_fuel, body.phi.size,
+                      [*self._solid_grid(body), body.phi, body.fuel_released, body.material_id,
+                       body.temperature, cs.ignition_temperature, self.gas_offset,
+                       *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx, nx, ny, nz,
+                       f.solid, f.fuel, self.lit_temperature, self.lit_fraction, cs.fuel_injected,
+                       cs.volatile_heating_time, float(dt)], device=self.device)
+            wp.launch(K.heat_lit_cells, nx * ny * nz, [f.temperature, self.lit_temperature, self.lit_fraction],
+                      device=self.device)
+            if f.smoke is not None:
+                wp.launch(K.splat_residue, body.phi.size,
+                          [*self._solid_grid(body), cs.residue, *self._forward_args(cs), cs.pose_R, cs.pose_v,
+                           self._f_origin, self._f_dx, nx, ny, nz, f.smoke, cs.residue_released],
+                          device=self.device)
+            D.remove_parts(body, parts, flags)
+            body.state.mass_lost.zero_()
+            body.state.fuel_released.zero_()
+
     def max_solid_speed(self, t: float) -> float:
         """Fastest solid surface motion [m/s] (host read; for the CFL substep count)."""
         best = 0.0
@@ -424,6 +473,9 @@ class Coupler:
                         "lattice_limited_vertices": q["limited_vertices"],
                         "lattice_outside_domain": self.lattice_outside_domain(name)})
             rec["rigid"] = None
+            rec["parts"] = cs.parts
+            rec["detached_mass"] = cs.detached_mass
+            rec["residue_released_total"] = float(cs.residue_released.numpy()[0])
             solids[name] = rec
         if self.rigid is not None:
             for name, r in self.rigid.stats().items():

@@ -324,3 +324,36 @@ def heat_lit_cells(temperature: wp.array3d(dtype=float), lit_temperature: wp.arr
         temperature[i, j, k] = wp.where(fr >= 1.0, ts, t + (ts - t) * fr)
     lit_temperature[i, j, k] = 0.0
     lit_fraction[i, j, k] = 0.0
+
+
+@wp.kernel
+def splat_residue(
+    s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, residue: wp.array3d(dtype=float),
+    lat_lo: wp.vec3, lat_hi: wp.vec3, lat_cell: wp.vec3, lnx: int, lny: int, lnz: int,
+    tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33), rest_x0: wp.array(dtype=wp.vec3),
+    deformed: wp.array(dtype=wp.vec3), pose_R: wp.array(dtype=wp.mat33), pose_v: wp.array(dtype=wp.vec3),
+    f_origin: wp.vec3, f_dx: float, nx: int, ny: int, nz: int, smoke: wp.array3d(dtype=float),
+    total: wp.array(dtype=wp.float64),
+):
+    """The residue [kg] of each released solid cell into the gas's smoke [kg/m^3] at the cell's
+    forward-mapped world centre (trilinear weights summing to 1: mass exact); ``total`` += it."""
+    c = wp.tid()
+    k = c % sz
+    j = (c // sz) % sy
+    i = c // (sz * sy)
+    r = residue[i, j, k]
+    if r <= 0.0:
+        return
+    p = clamp_to_box(s_origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * s_dx, lat_lo, lat_hi)
+    xd, t, b = forward_point(p, lat_lo, lat_cell, lnx, lny, lnz, 1.0e-3, tet_v, rest_inv, rest_x0, deformed)
+    x = pose_R[0] * xd + pose_v[0]
+    c0, w0 = cell_stencil(f_origin, f_dx, nx, ny, nz, x)
+    rho = r / (f_dx * f_dx * f_dx)
+    for q in range(8):
+        di = q & 1
+        dj = (q >> 1) & 1
+        dk = (q >> 2) & 1
+        w = (wp.where(di == 1, w0[0], 1.0 - w0[0]) * wp.where(dj == 1, w0[1], 1.0 - w0[1])
+             * wp.where(dk == 1, w0[2], 1.0 - w0[2]))
+        wp.atomic_add(smoke, c0[0] + di, c0[1] + dj, c0[2] + dk, rho * w)
+    wp.atomic_add(total, 0, wp.float64(r))

@@ -25,6 +25,8 @@ class CoupledSolidState:
     """Lattice vertex velocity [m/s] of the last FFD update, vec3 (V,)."""
     fuel_injected: wp.array
     """Fuel mass injected into the fluid so far [kg], float64 (1,)."""
+    residue_released: wp.array = None
+    """Residue of the solid's released parts put into the gas's smoke so far [kg], float64 (1,)."""
     deformer: dict = field(default_factory=dict)
     """The deformer's own arrays (``state_arrays()`` of ``StickDeformer``, ``SheetDeformer`` or
     ``SpringDeformer``), by name."""

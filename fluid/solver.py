@@ -94,7 +94,7 @@ class FluidSolver:
         """Buffers each substep rewrites before reading (``fluid.state.FluidScratch``)."""
         self.port = FluidPort(grid=grid, gravity=gravity, temperature=self.state.temperature, fuel=self.state.fuel,
                               flame=self.state.flame, u=self.state.u, v=self.state.v, w=self.state.w, solid=self.scratch.solid, solid_velocity=self.scratch.solid_velocity,
-                              pressure=self.state.pressure, air_density=float(params.air_density))
+                              pressure=self.state.pressure, smoke=self.state.density, air_density=float(params.air_density))
         """What coupling reads and writes (``fluid.state.FluidPort``)."""
         self.confine = params.vorticity_confinement > 0.0
         """Whether the vorticity confinement force is on."""

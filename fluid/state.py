@@ -135,5 +135,7 @@ class FluidPort:
     """Solid velocity [m/s], vec3 (nx, ny, nz): written."""
     pressure: wp.array = None
     """Pressure of the last projection [Pa], (nx, ny, nz): read (the gas's force on free solids)."""
+    smoke: wp.array = None
+    """Smoke density [kg/m^3], (nx, ny, nz): the residue of solid parts released to the gas is added."""
     air_density: float = 1.2
     """Density of the ambient air [kg/m^3] (the free solids' drag)."""

@@ -224,6 +224,8 @@ class Simulation:
         frame_end = (self.frame + 1) * self.scene.frame_dt
         for _ in range(n):
             self.substep(dt)
+        if self.coupler is not None:  # parts that came apart this frame: the light ones leave as gas
+            self.coupler.decompose(self.scene.rigid.min_part_mass, dt)
         self.time = frame_end  # no drift from summing dt
         self.frame += 1
         self.substeps_total += n

@@ -392,7 +392,7 @@ class RigidParams:
     wetted face: a thin plate broadside to the flow gets 2 C_d on its frontal area). Contacts
     (Newton's collision pipeline and XPBD solver) are against the ground plane, the domain's walls
     and the other free solids, each solid's collision shape being one box per FFD lattice cell that
-    follows the lattice's deformation."""
+    follows the lattice's deformation. ``min_part_mass`` applies to every solid (decomposition)."""
 
     ground_height: Optional[float] = _f(None, "m", "height of the ground plane along up (against gravity) "
                                         "from the world origin: the plane {x : x . up = ground_height}; null: no "
@@ -410,6 +410,10 @@ class RigidParams:
     iterations: int = _f(8, "", "XPBD constraint iterations per rigid-body step", ge=1, le=1000)
     contact_gap: float = _f(5.0e-4, "m", "contact detection distance: shapes closer than this make contacts",
                             gt=0.0, le=1.0)
+    min_part_mass: float = _f(1.0e-6, "kg", "decomposition, for every solid: once per frame, each part of a "
+                              "solid's material that has come apart from its heaviest part and is lighter than "
+                              "this is released to the gas (its fuel gas as fuel, the rest as smoke); heavier "
+                              "parts stay with the solid", ge=0.0)
     min_mass: float = _f(1.0e-9, "kg", "floor of a free solid's mass and the scale of its inertia's floor, so "
                          "a solid that has burnt (almost) away stays a well-posed body", gt=0.0)
 
