@@ -86,8 +86,6 @@ class CoupledSolid:
         """Lattice vertices outside the fluid domain, counted by ``Coupler.stats`` (int32, (1,))."""
         self.parts = 1
         """Connected parts of the solid's material at the last ``Coupler.decompose``."""
-        self.detached_mass = 0.0
-        """Mass [kg] of the parts other than the heaviest that stayed (at least the minimum part mass)."""
         self.residue = None
         """Scratch of ``Coupler.decompose``: the residue [kg] each released cell gives the smoke."""
         self.residue_released = wp.zeros(1, dtype=wp.float64, device=device)
@@ -134,6 +132,15 @@ class Coupler:
         self.port = port
         self.device = device
         self.solids = {name: CoupledSolid(name, bodies[name], configs[name], port, device) for name in bodies}
+        self.configs = dict(configs)
+        """name -> the solid's configuration (``pose``, ``ffd``); a piece's is made from its parent's."""
+        self.roots = {name: name for name in bodies}
+        """name -> the scene solid it came from (itself, or a piece's first ancestor)."""
+        self.pieces = []
+        """The pieces split off so far, in order: {"name", "parent", "label"} (``split_off``)."""
+        self.boxes = {}
+        """Free solid name -> its collision boxes: (lattice cells (flat indices), half extents [m],
+        offsets from the cells' centres [m, rest frame]), fitted when its rigid world was built."""
         self.state = CouplerState()
         """The coupler's clock and substep count (``coupling.state.CouplerState``)."""
         g = port.grid
@@ -160,16 +167,27 @@ class Coupler:
         if self.free:
             from solid.params import RigidParams
 
-            self.rigid = self._rigid_world(rigid if rigid is not None else RigidParams())
+            rigid = rigid if rigid is not None else RigidParams()
+        self.rigid_params = rigid
+        if self.free:
+            self.rigid = self._rigid_world(rigid)
 
     substeps = property(lambda self: self.state.substeps, lambda self, n: setattr(self.state, "substeps", int(n)),
                         doc="Substeps run so far (``state.substeps``).")
 
-    def _rigid_world(self, params):
-        """The ``RigidWorld`` of the free solids, each starting at its pose with the mass properties
-        of its rest state (the first substep recomputes them) and one collision box per lattice cell."""
+    def _rigid_world(self, params, boxes=None):
+        """The ``RigidWorld`` of the free solids, each starting at its pose now (a free solid's from
+        its device pose and rigid body) with the mass properties of its state now (the next substep
+        recomputes them) and one collision box per lattice cell that holds material now (or the
+        cells ``boxes`` names: a resumed run rebuilds the world it saved). Pieces of one scene solid
+        do not collide with each other (they part where they touched)."""
         from solid.rigid import RigidWorld
 
+        old = self.rigid
+        old_state = {}
+        if old is not None:
+            q = old.state.body_qd.numpy()
+            old_state = {n: q[i] for i, n in enumerate(old.names)}
         specs = []
         for name in self.free:
             cs = self.solids[name]
@@ -185,18 +203,34 @@ class Coupler:
                                            - r[:, :, None] * r[:, None, :])).sum(axis=0)
             inertia += np.eye(3) * float((w * float(body.dx) ** 2 / 6.0).sum())
             lat = cs.proxy.lattice
-            cv = lat.cell_vertices()
-            rest = lat.deformed.numpy()
-            centres = rest[cv].mean(axis=1)
-            half = np.tile(0.5 * np.asarray(lat.cell_size, dtype=float), (len(centres), 1))
-            R, t = cs.pose.at(0.0)
-            v, wv = cs.pose.velocity(0.0)
+            saved = self.boxes.get(name) if boxes is None else boxes[name]
+            if saved is None:  # boxes on the lattice cells holding material now, fitted to it
+                f = np.clip(np.floor((x - lat.lo) / lat.cell_size).astype(int), 0, np.asarray(lat.dims) - 1)
+                cells = np.unique(lat.cell_index(f[:, 0], f[:, 1], f[:, 2])) if len(f) else np.arange(lat.cell_count)
+                cells = np.asarray(cells, dtype=np.int64)
+                half, offsets = _fitted_boxes(lat, cells, x, float(body.dx))
+            else:
+                cells, half, offsets = (np.asarray(a) for a in saved)
+            self.boxes[name] = (cells, half, offsets)
+            cv = lat.cell_vertices()[cells]
+            centres = lat.deformed.numpy()[cv].mean(axis=1) + offsets
+            if old is None and name not in old_state:
+                R, t = cs.pose.at(0.0)
+                v, wv = cs.pose.velocity(0.0)
+            else:
+                R, t = cs.pose_R.numpy()[0].astype(float), cs.pose_v.numpy()[0].astype(float)
+                if name in old_state:
+                    v, wv = old_state[name][:3].astype(float), old_state[name][3:].astype(float)
+                else:
+                    v, wv = cs.pose.velocity(0.0)
             specs.append({"name": name, "R": R, "t": t, "velocity": v, "angular_velocity": wv, "mass": mass,
-                          "com": com, "inertia": inertia, "boxes": (half, centres)})
+                          "com": com, "inertia": inertia, "boxes": (half, centres), "cells": cells, "offsets": offsets,
+                          "group": self.roots[name]})
         g = self.port.grid
         lo = np.asarray(g.origin, dtype=float)
         hi = lo + float(g.dx) * np.asarray(g.shape, dtype=float)
         world = RigidWorld(specs, params, self.port.gravity, (lo, hi), self.device)
+        self.rigid = world
         for name in self.free:
             world.sync(name, self.solids[name].pose_R, self.solids[name].pose_v)
         return world
@@ -296,8 +330,9 @@ class Coupler:
                       [*self._solid_grid(body), body.mass, *self._forward_args(cs), b, rw.mass_moments],
                       device=self.device)
             lnx, lny, _ = lat.dims
-            wp.launch(KR.box_transforms, lat.cell_count, [lat.deformed, lnx, lny, rw.shape_start[b],
-                                                          rw.shape_transform], device=self.device)
+            wp.launch(KR.box_transforms, rw.shape_count[b], [lat.deformed, lnx, lny, rw.box_cells[b],
+                                                             rw.box_offsets[b], rw.shape_start[b], rw.shape_transform],
+                      device=self.device)
             if rw.params.gas_force:
                 if f.pressure is not None:
                     wp.launch(KR.pressure_force, nx * ny * nz,
@@ -373,24 +408,29 @@ class Coupler:
                 nx, ny, nz, tm.tet_vertices, tm.rest_inv, tm.rest_x0, lat.deformed)
 
     # -- once per frame ---------------------------------------------------------------------------
-    def decompose(self, min_part_mass: float, dt: float) -> None:
+    def decompose(self, min_part_mass: float, dt: float) -> list:
         """Decomposition, once per frame (``solid.decompose``): each solid's material is labelled by
         connected part; every part lighter than ``min_part_mass`` [kg] other than the heaviest is
         released to the gas, its fuel gas (``fuel_yield`` of its burnable share) into the fuel as
         pyrolysis fuel is (``inject_fuel``, with ``dt`` [s] the substep's for the volatiles' heating) and
         the rest into the smoke, booked as lost mass; the solid's books and the fuel books stay
-        closed. Heavier parts stay with the solid (``parts`` and ``detached_mass`` in ``stats``)."""
+        closed. Every heavier part becomes a free solid of its own (``split_off``), and the rigid
+        world is rebuilt. Returns the names of the new solids (``parts`` in ``stats``: the count
+        before)."""
         from solid import decompose as D
 
         f = self.port
         nx, ny, nz = self._f_shape
-        for cs in self.solids.values():
+        before = len(self.pieces)
+        for cs in list(self.solids.values()):
             body = cs.body
             parts = D.find_parts(body)
             masses = list(parts.masses.items())
             cs.parts = parts.count
-            cs.detached_mass = float(sum(m for _, m in masses[1:] if m >= min_part_mass))
             release = [lab for lab, m in masses[1:] if m < min_part_mass]
+            for lab, m in masses[1:]:
+                if m >= min_part_mass:
+                    self.split_off(cs.name, parts, lab)
             if not release:
                 continue
             if cs.residue is None:
@@ -412,6 +452,92 @@ class Coupler:
             D.remove_parts(body, parts, flags)
             body.state.mass_lost.zero_()
             body.state.fuel_released.zero_()
+        new = [p["name"] for p in self.pieces[before:]]
+        if new:
+            self._rigid_world(self.rigid_params)
+        return new
+
+    def split_off(self, name: str, parts, label: int, placeholder: bool = False) -> str:
+        """Part ``label`` of solid ``name`` (``solid.decompose.find_parts``) becomes a solid of its
+        own, a free rigid body: NAME_k after the scene solid it came from. It keeps its cells' state
+        (temperature, char, mass and their books: ``solid.decompose.split_body``), the FFD lattice
+        as it is (a copy of the parent's, its anchor released), the fuel it released so far (moved
+        from the parent's injected total, so both fuel books stay closed), and the parent's rigid
+        motion at its centre of mass. The rigid world is rebuilt by the caller. ``placeholder``: an
+        empty piece (a resumed run recreates its pieces this way, then restores their states)."""
+        import dataclasses
+        import types
+
+        from solid import SolidBody
+        from solid import decompose as D
+
+        cs = self.solids[name]
+        body = cs.body
+        root = self.roots[name]
+        k = 1 + sum(1 for p in self.pieces if self.roots[p["name"]] == root)
+        while f"{root}_{k}" in self.solids:
+            k += 1
+        new = f"{root}_{k}"
+        piece = D.split_body(body, parts, -2 if placeholder else label,
+                             lambda: SolidBody(body.spec, body.material, cell_size=body.dx,
+                                               head_material=body.head_material,
+                                               ambient_temperature=body.ambient_temperature, device=self.device))
+        R = cs.pose_R.numpy()[0].astype(float)
+        pv = cs.pose_v.numpy().astype(float)
+        m = piece.mass.numpy()
+        idx = np.argwhere(m > 0)
+        w = m[m > 0]
+        c = ((w[:, None] * (np.asarray(piece.origin) + (idx + 0.5) * piece.dx)).sum(axis=0) / w.sum()
+             if len(w) else np.zeros(3))
+        v = pv[1] + np.cross(pv[2], R @ c)
+        pose = types.SimpleNamespace(kind="free", position=pv[0], rotation=R, velocity=v, angular_velocity=pv[2],
+                                     held_end="tail", keyframes=())
+        cfg = types.SimpleNamespace(ffd=dataclasses.replace(cs.ffd, anchor="none"), pose=pose)
+        pcs = CoupledSolid(new, piece, cfg, self.port, self.device)
+        for a, b in ((pcs.proxy.lattice.deformed, cs.proxy.lattice.deformed), (pcs.previous_vertices, cs.previous_vertices),
+                     (pcs.vertex_velocity, cs.vertex_velocity)):
+            wp.copy(a, b)
+        theirs = cs.proxy.deformer.state_arrays()
+        for key, arr in pcs.proxy.deformer.state_arrays().items():
+            wp.copy(arr, theirs[key])
+        pcs.proxy.tetmap.update()
+        moved = float(np.sum(piece.state.fuel_released_cell_total.numpy(), dtype=np.float64))
+        pcs.fuel_injected.assign(np.array([moved]))
+        cs.fuel_injected.assign(np.array([float(cs.fuel_injected.numpy()[0]) - moved]))
+        self.solids[new] = pcs
+        self.configs[new] = cfg
+        self.roots[new] = root
+        self.free.append(new)
+        self.boxes.pop(name, None)  # the parent's boxes are recomputed from what it kept
+        self.pieces.append({"name": new, "parent": name})
+        return new
+
+    def structure(self) -> dict:
+        """What a checkpoint needs beyond the states to rebuild this coupler: the pieces in the
+        order they split off and each free solid's collision-box cells."""
+        return {"pieces": [dict(p) for p in self.pieces],
+                "boxes": {n: [np.asarray(a).tolist() for a in b] for n, b in self.boxes.items()}}
+
+    def rebuild(self, structure: dict) -> list:
+        """Recreate the pieces of ``structure`` (``structure()`` of the run that saved a checkpoint)
+        as empty placeholders and the rigid world with its boxes, so the checkpoint's states fit;
+        returns the pieces' names."""
+        from solid import decompose as D
+
+        names = []
+        for p in structure.get("pieces", []):
+            parent = p["parent"]
+            if parent not in self.solids:
+                raise ValueError(f"checkpoint structure: piece {p['name']!r} of unknown solid {parent!r}")
+            new = self.split_off(parent, D.find_parts(self.solids[parent].body), -2, placeholder=True)
+            if new != p["name"]:
+                raise ValueError(f"checkpoint structure: piece {p['name']!r} rebuilt as {new!r}")
+            names.append(new)
+        if self.free:
+            self.boxes = {n: (np.asarray(b[0], dtype=np.int64), np.asarray(b[1], dtype=float),
+                              np.asarray(b[2], dtype=float)) for n, b in structure.get("boxes", {}).items()}
+            self._rigid_world(self.rigid_params, boxes=self.boxes if set(self.boxes) >= set(self.free) else None)
+        return names
 
     def max_solid_speed(self, t: float) -> float:
         """Fastest solid surface motion [m/s] (host read; for the CFL substep count)."""
@@ -474,7 +600,6 @@ class Coupler:
                         "lattice_outside_domain": self.lattice_outside_domain(name)})
             rec["rigid"] = None
             rec["parts"] = cs.parts
-            rec["detached_mass"] = cs.detached_mass
             rec["residue_released_total"] = float(cs.residue_released.numpy()[0])
             solids[name] = rec
         if self.rigid is not None:
@@ -617,6 +742,28 @@ def signed_volume(vertices, faces) -> float:
         return 0.0
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _fitted_boxes(lat, cells, x, dx: float):
+    """(half extents (K, 3) [m], offsets (K, 3) [m]) of the collision boxes on lattice ``cells``: each
+    box is the rest-space bounding box of the material cells (centres ``x``, edge ``dx``) inside
+    its lattice cell, offset from the lattice cell's centre (the whole cell where none is)."""
+    lo, size = np.asarray(lat.lo, dtype=float), np.asarray(lat.cell_size, dtype=float)
+    dims = np.asarray(lat.dims)
+    f = np.clip(np.floor((x - lo) / size).astype(int), 0, dims - 1) if len(x) else np.zeros((0, 3), dtype=int)
+    flat = lat.cell_index(f[:, 0], f[:, 1], f[:, 2]) if len(x) else np.zeros(0, dtype=int)
+    nx, ny, _ = lat.dims
+    half = np.tile(0.5 * size, (len(cells), 1))
+    offsets = np.zeros((len(cells), 3))
+    for n, c in enumerate(cells):
+        inside = x[flat == c]
+        if len(inside) == 0:
+            continue
+        centre = lo + (np.array([c % nx, (c // nx) % ny, c // (nx * ny)]) + 0.5) * size
+        blo, bhi = inside.min(axis=0) - 0.5 * dx, inside.max(axis=0) + 0.5 * dx
+        half[n] = 0.5 * (bhi - blo)
+        offsets[n] = 0.5 * (blo + bhi) - centre
+    return half, offsets
 
 
 def rest_lattice_now(cs: CoupledSolid) -> np.ndarray:

@@ -139,11 +139,13 @@ def drag_force(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, phi: w
 
 
 @wp.kernel
-def box_transforms(deformed: wp.array(dtype=wp.vec3), lnx: int, lny: int, start: int,
-                   shape_transform: wp.array(dtype=wp.transform)):
-    """Collision box ``start + c`` to lattice cell c: its centre the mean of the cell's 8 deformed
-    corners, its frame from the cell's mean x and y edges (Gram-Schmidt)."""
-    c = wp.tid()
+def box_transforms(deformed: wp.array(dtype=wp.vec3), lnx: int, lny: int, cells: wp.array(dtype=wp.int32),
+                   offsets: wp.array(dtype=wp.vec3), start: int, shape_transform: wp.array(dtype=wp.transform)):
+    """Collision box ``start + n`` to lattice cell c = cells[n]: the cell's frame from its mean x and y
+    edges (Gram-Schmidt) and its centre the mean of its 8 deformed corners; the box sits at its rest
+    ``offsets[n]`` from that centre, turned with the frame."""
+    n = wp.tid()
+    c = cells[n]
     ci = c % lnx
     cj = (c // lnx) % lny
     ck = c // (lnx * lny)
@@ -163,4 +165,4 @@ def box_transforms(deformed: wp.array(dtype=wp.vec3), lnx: int, lny: int, start:
     e1 = wp.normalize(e1)
     e2 = wp.cross(e0, e1)
     M = wp.matrix_from_cols(e0, e1, e2)
-    shape_transform[start + c] = wp.transform(centre, wp.quat_from_matrix(M))
+    shape_transform[start + n] = wp.transform(centre + M * offsets[n], wp.quat_from_matrix(M))

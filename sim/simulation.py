@@ -224,8 +224,8 @@ class Simulation:
         frame_end = (self.frame + 1) * self.scene.frame_dt
         for _ in range(n):
             self.substep(dt)
-        if self.coupler is not None:  # parts that came apart this frame: the light ones leave as gas
-            self.coupler.decompose(self.scene.rigid.min_part_mass, dt)
+        if self.coupler is not None:  # parts that came apart this frame: light ones leave as gas, heavy ones fall
+            self._add_pieces(self.coupler.decompose(self.scene.rigid.min_part_mass, dt))
         self.time = frame_end  # no drift from summing dt
         self.frame += 1
         self.substeps_total += n
@@ -234,6 +234,26 @@ class Simulation:
                   "substeps_limited": self.substeps_wanted > n, "wall_s": _time.perf_counter() - start}
         record.update(self.stats())
         return record
+
+    def _add_pieces(self, names) -> None:
+        """Pieces that split off (``Coupler.split_off``) become bodies of the run; the substep's
+        graphs, captured for the old set of solids, are dropped."""
+        for n in names:
+            self.bodies[n] = self.coupler.solids[n].body
+        if names:
+            self._graphs.clear()
+
+    def structure(self) -> dict:
+        """What a checkpoint must know beyond ``states()`` to rebuild this run's parts: the pieces
+        that split off and the free solids' collision boxes (``Coupler.structure``); {} without
+        solids."""
+        return self.coupler.structure() if self.coupler is not None else {}
+
+    def rebuild(self, structure: dict) -> None:
+        """Before a checkpoint is restored into a fresh simulation: recreate the pieces and the
+        rigid world ``structure`` describes, so that ``states()`` matches the saved one."""
+        if self.coupler is not None and structure:
+            self._add_pieces(self.coupler.rebuild(structure))
 
     # -- reading ----------------------------------------------------------------------------------
     def stats(self) -> dict:

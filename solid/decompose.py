@@ -186,3 +186,56 @@ def remove_parts(body, parts: Parts, flags) -> None:
     reinitialised to a signed distance."""
     wp.launch(remove_cells, body.shape, [parts.labels, flags, body.state.phi, float(body.dx)], device=body.device)
     body.reinitialize()
+
+
+@wp.kernel
+def keep_cells(labels: wp.array3d(dtype=wp.int32), part: int, inside: int, phi: wp.array3d(dtype=float),
+               mass: wp.array3d(dtype=wp.float64), mass_initial: wp.array3d(dtype=wp.float64),
+               lost_total: wp.array3d(dtype=wp.float64), fuel_total: wp.array3d(dtype=wp.float64),
+               outside: float):
+    """Splitting a part off: with ``inside`` 1 a cell keeps its material and books only if it belongs
+    to ``part`` (the piece's copy), with ``inside`` 0 only if it does not (what stays behind). A cell
+    that gives them up holds nothing: no mass, no books, phi outside. Burnt-out cells (label -1) stay
+    behind with their books."""
+    i, j, k = wp.tid()
+    mine = int(0)
+    if labels[i, j, k] == part:
+        mine = 1
+    if mine == inside:
+        return
+    if inside == 0 or labels[i, j, k] >= 0 or mass_initial[i, j, k] > wp.float64(0.0):
+        mass[i, j, k] = wp.float64(0.0)
+        mass_initial[i, j, k] = wp.float64(0.0)
+        lost_total[i, j, k] = wp.float64(0.0)
+        fuel_total[i, j, k] = wp.float64(0.0)
+        phi[i, j, k] = wp.max(phi[i, j, k], outside)
+
+
+def split_body(body, parts: Parts, part: int, make_body):
+    """A new body holding part ``part`` of ``body`` (labels from ``find_parts``), which gives it up.
+
+    ``make_body()`` builds an empty body of the same parameters (same grid); it takes a copy of every
+    state array of ``body``, then each of the two keeps only its own cells (``keep_cells``; the
+    per-cell books travel with their cells, so both bodies' books stay closed), and both are
+    reinitialised. Returns the new body."""
+    import dataclasses
+
+    from .state import SolidState
+
+    piece = make_body()
+    if tuple(piece.shape) != tuple(body.shape) or not np.allclose(piece.origin, body.origin):
+        raise ValueError("split_body: the piece's grid differs from its parent's")
+    for f in dataclasses.fields(SolidState):
+        a = getattr(body.state, f.name)
+        if isinstance(a, wp.array):
+            wp.copy(getattr(piece.state, f.name), a)
+        else:
+            setattr(piece.state, f.name, a)
+    for b, inside in ((piece, 1), (body, 0)):
+        st = b.state
+        wp.launch(keep_cells, b.shape, [parts.labels, int(part), inside, st.phi, st.mass, st.mass_initial,
+                                        st.mass_lost_cell_total, st.fuel_released_cell_total, float(b.dx)],
+                  device=b.device)
+        b.reinitialize()
+        b.mass_initial_total = float(np.sum(st.mass_initial.numpy(), dtype=np.float64))
+    return piece

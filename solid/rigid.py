@@ -47,7 +47,9 @@ class RigidState:
     """What a checkpoint saves of the rigid bodies (Warp arrays, one row per free solid)."""
 
     body_q: wp.array
-    """Body frame transforms in the world (p [m], q), transform (B,)."""
+    """Body frame transforms in the world: p [m] and the quaternion (x, y, z, w), float32 (B, 7), a
+    view of Newton's transform array (the per-frame NaN/Inf test, ``wp.isfinite``, takes no
+    transform dtype)."""
     body_qd: wp.array
     """Centre-of-mass velocity [m/s] and angular velocity [rad/s], world, spatial_vector (B,)."""
     body_com: wp.array
@@ -154,6 +156,10 @@ class RigidWorld:
         cfg = newton.ModelBuilder.ShapeConfig(density=0.0, mu=float(params.friction),
                                               restitution=float(params.restitution), gap=float(params.contact_gap))
         self.shape_start, self.shape_count = [], []
+        self.box_cells = []
+        """Per body: the lattice cell (flat index) of each of its collision boxes, int32 device array."""
+        self.box_offsets = []
+        """Per body: each box's centre from its lattice cell's centre, rest frame [m], vec3 device array."""
         for b in bodies:
             R = np.asarray(b["R"], dtype=float)
             q = _quat_xyzw(R)
@@ -167,6 +173,19 @@ class RigidWorld:
                 builder.add_shape_box(bid, xform=wp.transform(wp.vec3(*map(float, c)), wp.quat_identity()),
                                       hx=float(h[0]), hy=float(h[1]), hz=float(h[2]), cfg=cfg)
             self.shape_count.append(len(half))
+            cells = b.get("cells")
+            self.box_cells.append(wp.array(np.asarray(cells if cells is not None else np.arange(len(half)),
+                                                      dtype=np.int32), dtype=wp.int32, device=device))
+            off = b.get("offsets")
+            self.box_offsets.append(wp.array(np.asarray(off if off is not None else np.zeros((len(half), 3)),
+                                                        dtype=np.float32), dtype=wp.vec3, device=device))
+        # the pieces of one scene solid ("group") part where they touched: they never collide
+        for i, a in enumerate(bodies):
+            for j in range(i):
+                if a.get("group") is not None and a.get("group") == bodies[j].get("group"):
+                    for sa in range(self.shape_start[i], self.shape_start[i] + self.shape_count[i]):
+                        for sb in range(self.shape_start[j], self.shape_start[j] + self.shape_count[j]):
+                            builder.shape_collision_filter_pairs.append((min(sa, sb), max(sa, sb)))
         static = newton.ModelBuilder.ShapeConfig(density=0.0, mu=float(params.friction),
                                                  restitution=float(params.restitution), gap=float(params.contact_gap))
         self.ground = None
@@ -204,7 +223,9 @@ class RigidWorld:
         """Per body: the moments the coupling accumulates each substep (``MOMENTS``) [kg, kg m, kg m^2]."""
         self.force_moments = wp.zeros((n, 6), dtype=float, device=device)
         """Per body: the gas's force [N] and its torque about the body frame's origin [N m], world."""
-        self.state = RigidState(body_q=self._s0.body_q, body_qd=self._s0.body_qd, body_com=self.model.body_com)
+        q = self._s0.body_q
+        q_flat = wp.array(ptr=q.ptr, dtype=wp.float32, shape=(n, 7), device=q.device)  # the same memory
+        self.state = RigidState(body_q=q_flat, body_qd=self._s0.body_qd, body_com=self.model.body_com)
         """What a checkpoint saves (``RigidState``)."""
         self._shape_body = self.model.shape_body.numpy()
 
@@ -228,6 +249,9 @@ class RigidWorld:
         n = len(self.names)
         wp.launch(finish_mass, n, [self.mass_moments, float(self.params.min_mass), m.body_mass, m.body_inv_mass,
                                    m.body_com, m.body_inertia, m.body_inv_inertia], device=self.device)
+        # XPBD integrates with its own copies of the inverse mass and inertia (zero for kinematic
+        # bodies): refresh them from the model, a kernel launch (capturable)
+        self.solver._refresh_kinematic_state()
         wp.launch(finish_force, n, [self.force_moments, self._s0.body_q, m.body_com, int(self.params.gas_force),
                                     self._s0.body_f], device=self.device)
 
