@@ -650,7 +650,7 @@ class Coupler:
             return WorldSurface(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0),
                                 np.zeros((0, 3)))
         faces = np.asarray(faces, dtype=np.int64)
-        if signed_volume(verts, faces) < 0.0:  # marching cubes winds the phi < 0 side outward
+        if signed_volume(verts, faces) < 0.0:  # (Warp's marching cubes winds it outward already)
             faces = faces[:, ::-1].copy()
         pose_R, pose_v = self._pose_at(cs, t)
         pts = wp.array(np.asarray(verts, dtype=np.float32), dtype=wp.vec3, device=self.device)

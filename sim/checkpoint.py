@@ -93,17 +93,37 @@ def walk(states: dict):
                 yield key, state, f.name, value
 
 
-def save(path: str, states: dict, extra: dict) -> None:
-    """Write the states and the ``extra`` numbers to ``path`` atomically (a temporary file renamed
-    into place: an interrupted save leaves the previous checkpoint intact)."""
-    data = {_VERSION_KEY: np.asarray(FORMAT_VERSION)}
+class HostStates(dict):
+    """key -> numpy array: every field of the states as ``save`` writes it, copied to the host at
+    one moment (``host_states``), so that it can be written later, on another thread, while the
+    simulation goes on changing the states."""
+
+
+def _host_arrays(states: dict, copy: bool) -> dict:
+    out = {}
     for key, _, _, value in walk(states):
         if isinstance(value, wp.array):
-            data[key] = value.numpy()
+            a = value.numpy()  # on the CPU a view of the array's memory, on a GPU a fresh host copy
+            out[key] = a.copy() if copy and value.device.is_cpu else a
         elif isinstance(value, (np.ndarray, bool) + _SCALARS):
-            data[key] = np.asarray(value)
+            out[key] = np.array(value) if copy else np.asarray(value)
         else:
             raise TypeError(f"checkpoint: state field {key} holds a {type(value).__name__}")
+    return out
+
+
+def host_states(states: dict) -> HostStates:
+    """The states (prefix -> dataclass, as ``save`` takes them) copied to the host now: what
+    ``save`` writes, as arrays that nothing else shares."""
+    return HostStates(_host_arrays(states, copy=True))
+
+
+def save(path: str, states: dict, extra: dict) -> None:
+    """Write the states (prefix -> state dataclass, or a ``HostStates`` copy taken earlier) and the
+    ``extra`` numbers to ``path`` atomically (a temporary file renamed into place: an interrupted
+    save leaves the previous checkpoint intact)."""
+    data = {_VERSION_KEY: np.asarray(FORMAT_VERSION)}
+    data.update(states if isinstance(states, HostStates) else _host_arrays(states, copy=False))
     for k, v in extra.items():
         data[f"__extra__.{k}"] = np.asarray(v)
     tmp = temp_path_for(path)

@@ -1,13 +1,23 @@
 """The time loop of ``firesim run``: frames, files, the run manifest, checkpoints and resume.
 
-Per frame, in this order: simulate, check every field for NaN/Inf and the temperatures against
-``domain.max_temperature``, write the VDB and meshes under temporary names and rename them, list
-the frame in ``run.json``, and only then write the checkpoint. A crash or Ctrl-C therefore never
+Per frame, in this order: simulate, check every field for NaN/Inf (on the device, one small host
+read) and the temperatures against ``domain.max_temperature``, copy the frame's output to the host
+(the gas fields, each solid's world surface, level set and char, and the checkpoint's arrays where
+one is due: the state at the frame boundary), and hand that copy to the background writer
+(``output/writer.py``) while the next frame simulates. The writer, one thread, takes the frames in
+order and for each writes the VDB and meshes under temporary names and renames them, lists the
+frame in ``run.json``, and only then writes the checkpoint. A crash or Ctrl-C therefore never
 leaves a listed frame half written, and ``--resume`` continues from the last checkpoint as if the
 run had never stopped: frames listed after it are dropped and simulated again, and without any
 checkpoint yet it starts over. (The other order loses a frame: a process killed between a
 checkpoint and the listing of its frame would resume after a frame it never listed.) The status
-is ``complete`` only once the last frame's checkpoint is written.
+is ``complete`` only once the last frame's checkpoint is written, and ``run`` returns only when the
+writer has written everything. At most ``output.writer.DEPTH`` (2) frames are in flight, being
+written or waiting, in host memory; the main thread waits before it hands over another. The
+progress callback sees a frame once it is handed over. A failure of the simulation
+(NaN, too hot, a lattice), a Ctrl-C and the end of the run first let the writer finish the frames
+handed to it, so every frame simulated before is listed; a write error stops the writer (the
+frames queued after it are dropped) and the run, as before, with exit 2.
 
 The run directory is the run's own:
 - Every path written is checked to resolve inside it (a symlinked ``vdb/`` pointing elsewhere is
@@ -37,15 +47,19 @@ import json
 import os
 import platform
 import re
+import functools
 import signal
 import socket
+import threading
 import time
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
 from . import checkpoint
 from .output.files import TEMP_NAME, remove_quietly, write_json
+from .output.writer import FrameWriter
 from .scene import Scene, TimeConfig, to_dict
 from .schema import NAME_PATTERN, SceneError
 
@@ -386,6 +400,8 @@ class Runner:
         self.manifest_path = os.path.join(out_dir, MANIFEST)
         self.checkpoint_path = os.path.join(out_dir, CHECKPOINT)
         self.lock = RunLock(out_dir)
+        self._manifest_lock = threading.RLock()  # the writer thread lists frames; this one adds warnings
+        self._writer = None  # the background FrameWriter while run() runs
         try:
             manifest, previous = self._open(force, resume)
             self.sim = Simulation(scene, device=device)
@@ -531,7 +547,7 @@ class Runner:
 
     def _write_manifest(self) -> None:
         path = self._path(MANIFEST)
-        with self._writing(path):
+        with self._manifest_lock, self._writing(path):
             write_json(path, self.manifest)
 
     def _restore(self):
@@ -571,7 +587,14 @@ class Runner:
                                                  f"(scene hash {str(h)[:12]}.., not {want[:12]}..); use --force "
                                                  f"to start over")
 
-        try:
+        try:  # the pieces that split off and the rigid world exist before their states are restored
+            saved = checkpoint.extras(checkpoint.read(path))
+            if "structure" in saved:
+                try:
+                    self.sim.rebuild(json.loads(str(saved["structure"])))
+                except (ValueError, KeyError, TypeError) as e:
+                    raise checkpoint.CheckpointError(f"checkpoint {path}: its solids cannot be rebuilt ({e}); "
+                                                     f"use --force to start over") from None
             extra = checkpoint.load(path, self.sim.states(), verify=verify)
         except checkpoint.CheckpointError as e:
             raise RunError(str(e), 2) from None
@@ -596,6 +619,7 @@ class Runner:
         except ValueError:  # not the main thread
             pass
         try:
+            self._writer = FrameWriter()
             self._loop()
         except _WriteFailed as e:
             msg = e.message()
@@ -617,6 +641,7 @@ class Runner:
             self._stop("failed", f"{type(e).__name__}: {e}")
             raise
         finally:
+            self._stop_writer()
             if old is not None:
                 try:
                     signal.signal(signal.SIGINT, old)
@@ -629,9 +654,22 @@ class Runner:
         n = len(self.manifest["frames"])
         return {0: "no frame was complete", 1: "frame 1 is intact"}.get(n, f"frames 1..{n} are intact")
 
+    def _stop_writer(self) -> None:
+        """Let the writer finish the frames handed to it (up to one that fails) and end it."""
+        if self._writer is not None:
+            self._writer.stop()
+            self._writer = None
+
+    def _drain(self) -> None:
+        """Wait until the writer has written every frame handed to it (raises its write error)."""
+        if self._writer is not None:
+            self._writer.wait()
+
     def _stop(self, status: str, error: str | None) -> None:
-        """Best effort after a failure: the status (and reason) into run.json, temporary files
-        removed. A second failure here (the disk still full) leaves the previous run.json."""
+        """Best effort after a failure: the writer finishes the frames handed to it (or stops at
+        its first error), then the status (and reason) into run.json, temporary files removed. A
+        second failure here (the disk still full) leaves the previous run.json."""
+        self._stop_writer()
         self._remove_temp_files()
         self.manifest["status"] = status
         if error:
@@ -643,7 +681,10 @@ class Runner:
         self._remove_temp_files()
 
     def _fail(self, error: str, message: str) -> None:
-        """The simulation failed (NaN, too hot, a lattice): status "failed", RunError exit code 1."""
+        """The simulation failed (NaN, too hot, a lattice): status "failed", RunError exit code 1.
+        The frames handed to the writer are written first (a write error among them is the one
+        reported, as it came first)."""
+        self._drain()
         self.manifest["status"] = "failed"
         self.manifest["error"] = error
         try:
@@ -655,6 +696,7 @@ class Runner:
     def _loop(self) -> None:
         while self.sim.frame < self.frames:
             if self.stop_requested:
+                self._drain()  # every frame simulated is written and listed first
                 self.manifest["status"] = "interrupted"
                 self._write_manifest()
                 raise RunError(f"interrupted after frame {self.sim.frame}; continue with --resume", 130)
@@ -668,23 +710,38 @@ class Runner:
                            f"Try a smaller time.cfl or more time.max_substeps.")
             self._check_temperatures(record)
             self._check_lattices(record)
-            record["files"] = self._write_files(index)
-            self.manifest["frames"].append(_jsonable(record))
-            self.manifest["status"] = "running"
-            self._write_manifest()
+            # host copies, taken here before the next frame changes the device arrays
+            output = self._frame_output(index)
+            record["files"] = output.files
+            state = None
             if index % self.scene.output.checkpoint_every == 0 or index == self.frames:
-                path = self._path(CHECKPOINT)
-                with self._writing(path):
-                    checkpoint.save(path, self.sim.states(),
-                                    {"frame": self.sim.frame, "time": self.sim.time,
-                                     "substeps_total": self.sim.substeps_total,
-                                     "scene_sha256": scene_hash(self.manifest["scene"])})
-            if self.sim.frame >= self.frames:  # complete only once its last checkpoint is written
-                self.manifest["status"] = "complete"
-                self._write_manifest()
-                self._remove_temp_files()
+                state = (checkpoint.host_states(self.sim.states()),
+                         {"frame": self.sim.frame, "time": self.sim.time, "substeps_total": self.sim.substeps_total,
+                          "scene_sha256": scene_hash(self.manifest["scene"]),
+                          "structure": json.dumps(self.sim.structure(), sort_keys=True)})
+            job = functools.partial(self._write_frame, output, _jsonable(record), state, self.sim.frame >= self.frames)
+            self._writer.submit(job)
             if self.progress:
                 self.progress(record)
+        self._drain()
+
+    def _write_frame(self, output: "_FrameOutput", entry: dict, state, last: bool) -> None:
+        """The writer thread's job for one frame: its files, its listing in run.json, then its
+        checkpoint (``state``: host arrays and extra values, or None), and for the ``last`` frame
+        the status ``complete``."""
+        self._write_output(output)
+        with self._manifest_lock:
+            self.manifest["frames"].append(entry)
+            self.manifest["status"] = "running"
+        self._write_manifest()
+        if state is not None:
+            path = self._path(CHECKPOINT)
+            with self._writing(path):
+                checkpoint.save(path, *state)
+        if last:  # complete only once its last checkpoint is written
+            self.manifest["status"] = "complete"
+            self._write_manifest()
+            self._remove_temp_files()
 
     def _check_temperatures(self, record: dict) -> None:
         """Gas or solid temperatures above ``domain.max_temperature`` stop the run as a NaN does
@@ -718,12 +775,13 @@ class Runner:
             out = s.get("lattice_outside_domain") or 0
             if out > 0 and name not in self.warned_outside:
                 self.warned_outside.add(name)
-                if any(w.startswith(f"solid {name!r}: ") for w in self.manifest.get("warnings", [])):
-                    continue  # a resumed run: warned before
-                msg = (f"solid {name!r}: {out} of its {len(s.get('lattice') or [])} FFD lattice vertices are "
-                       f"outside the fluid domain at frame {index} (t = {t:.4f} s); the fluid sees that part of "
-                       f"the solid only through its border cells (docs/ffd.md, 'Outside the fluid domain')")
-                self.manifest.setdefault("warnings", []).append(msg)
+                with self._manifest_lock:  # the writer thread may be writing run.json
+                    if any(w.startswith(f"solid {name!r}: ") for w in self.manifest.get("warnings", [])):
+                        continue  # a resumed run: warned before
+                    msg = (f"solid {name!r}: {out} of its {len(s.get('lattice') or [])} FFD lattice vertices are "
+                           f"outside the fluid domain at frame {index} (t = {t:.4f} s); the fluid sees that part "
+                           f"of the solid only through its border cells (docs/ffd.md, 'Outside the fluid domain')")
+                    self.manifest.setdefault("warnings", []).append(msg)
                 warnings.warn(f"firesim: {msg}", RuntimeWarning, stacklevel=2)
 
     def _on_sigint(self, signum, frame):
@@ -733,14 +791,24 @@ class Runner:
 
     # -- files ------------------------------------------------------------------------------------
     def _write_files(self, index: int) -> dict:
-        """The frame's files: the VDB, the meshes and, where usd-core is installed, each solid's
-        mesh clip and the run's USD stage (``output/usd.py``), each written atomically."""
+        """The frame's files, written now on this thread (``_frame_output`` then ``_write_output``):
+        the VDB, the meshes and, where usd-core is installed, each solid's mesh clip and the run's
+        USD stage (``output/usd.py``), each written atomically. Returns the frame's ``files``."""
+        output = self._frame_output(index)
+        self._write_output(output)
+        return output.files
+
+    def _frame_output(self, index: int) -> "_FrameOutput":
+        """What frame ``index`` writes, as host arrays (main thread: the device work and the copies
+        to the host happen here; nothing is written). Fresh arrays, so the next frame's steps
+        cannot change them while the writer writes them (on the CPU, ``wp.array.numpy()`` is a view
+        of the simulation's own memory: those are copied)."""
         out = self.scene.output
         files = {"vdb": None, "meshes": {}}
-        if index % out.every != 0 and index != self.frames:
-            return files
-        name = frame_name(self.scene, index)
         t = self.sim.time
+        if index % out.every != 0 and index != self.frames:
+            return _FrameOutput(index, t, files, None, {})
+        name = frame_name(self.scene, index)
         coupler = self.sim.coupler
         surfaces = {}
 
@@ -749,13 +817,17 @@ class Runner:
                 surfaces[sname] = coupler.world_surface(sname, t)
             return surfaces[sname]
 
+        vdb = None
         if out.vdb and out.grids:
             from . import __version__
-            from .output import vdb
+            from .output.vdb import import_openvdb
 
+            import_openvdb()  # without OpenVDB the run stops here, as it did when it wrote on this thread
             fields = self.sim.fields()
-            fog = {g: fields[g] for g in out.grids if g in ("density", "temperature", "flame", "fuel")}
-            vel = fields["velocity"] if "velocity" in out.grids else None
+            private = _is_cpu(self.sim.device)
+            fog = {g: (fields[g].copy() if private else fields[g])
+                   for g in out.grids if g in ("density", "temperature", "flame", "fuel")}
+            vel = fields["velocity"] if "velocity" in out.grids else None  # computed: already a fresh array
             level_sets = {}
             if "levelset" in out.grids and coupler is not None:
                 for sname in self.sim.bodies:  # LEVEL_SET NAME, at the solid's own cell size
@@ -764,35 +836,52 @@ class Runner:
                 for sname in self.sim.bodies:  # FOG_VOLUME char_NAME [0..1], beside the level set NAME
                     fog[f"char_{sname}"] = coupler.world_char(sname, t)
             rel = os.path.join("vdb", name + ".vdb")
-            path = self._path(rel)
             meta = {"scene": self.scene.name, "frame": int(index), "time": float(t),
                     "fps": float(self.scene.time.fps), "firesim_version": __version__}
-            with self._writing(path):
-                vdb.write_frame(path, self.sim.grid.origin, self.sim.grid.dx, fog, vel, level_sets,
-                                backgrounds={"temperature": float(self.scene.domain.ambient_temperature)},
-                                metadata=meta)
+            vdb = {"rel": rel, "origin": self.sim.grid.origin, "dx": self.sim.grid.dx, "fog": fog, "velocity": vel,
+                   "level_sets": level_sets, "metadata": meta}
             files["vdb"] = rel
-        usd = _usd_module()
+        meshes = {}
         if out.mesh_format and coupler is not None:
+            usd = _usd_module()
+            for sname in self.sim.bodies:
+                meshes[sname] = surface(sname)
+                entry = {fmt: os.path.join("meshes", sname, f"{sname}_{index:04d}.{fmt}") for fmt in out.mesh_format}
+                if usd is not None:
+                    entry["usdc"] = usd.clip_path(sname, index)
+                files["meshes"][sname] = entry
+        return _FrameOutput(index, t, files, vdb, meshes)
+
+    def _write_output(self, output: "_FrameOutput") -> None:
+        """Write the files of ``output`` (the writer thread, or ``_write_files``), each atomically;
+        host work only (no Warp calls)."""
+        index, t, files = output.index, output.time, output.files
+        if output.vdb is not None:
+            from .output import vdb
+
+            v = output.vdb
+            path = self._path(v["rel"])
+            with self._writing(path):
+                vdb.write_frame(path, v["origin"], v["dx"], v["fog"], v["velocity"], v["level_sets"],
+                                backgrounds={"temperature": float(self.scene.domain.ambient_temperature)},
+                                metadata=v["metadata"])
+        usd = _usd_module()
+        if output.meshes:
             from .output import meshes
 
-            for sname in self.sim.bodies:
-                s = surface(sname)
-                entry = {}
-                for fmt in out.mesh_format:
-                    rel = os.path.join("meshes", sname, f"{sname}_{index:04d}.{fmt}")
+            for sname, s in output.meshes.items():
+                entry = files["meshes"][sname]
+                for fmt, rel in entry.items():
+                    if fmt == "usdc":
+                        continue
                     path = self._path(rel)
                     with self._writing(path):
                         meshes.write_mesh(path, s.vertices, s.faces, s.temperature, s.char, s.velocity, time=t)
-                    entry[fmt] = rel
-                if usd is not None:
-                    rel = usd.clip_path(sname, index)
-                    path = self._path(rel)
+                if "usdc" in entry:
+                    path = self._path(entry["usdc"])
                     with self._writing(path):
                         usd.write_mesh_clip(path, sname, index, s.vertices, s.faces, s.temperature, s.char,
                                             s.velocity)
-                    entry["usdc"] = rel
-                files["meshes"][sname] = entry
                 if "vtp" in entry:
                     series = [(os.path.relpath(f["files"]["meshes"][sname]["vtp"], "meshes"), f["time"])
                               for f in self.manifest["frames"] if f.get("index") != index
@@ -809,7 +898,24 @@ class Runner:
             frames.append({"index": index, "time": t, "files": files})
             with self._writing(path):
                 usd.write_stage(self.out_dir, self.manifest, frames)
-        return files
+
+
+class _FrameOutput(NamedTuple):
+    """One frame's output as host data, from the main thread to the writer (``Runner._frame_output``)."""
+
+    index: int
+    time: float
+    files: dict
+    """The run-relative paths the frame lists in run.json (``vdb``, ``meshes``: solid -> format -> path)."""
+    vdb: dict | None
+    """``vdb.write_frame``'s arguments (numpy arrays) and the path, or None: no VDB this frame."""
+    meshes: dict
+    """solid name -> ``coupling.coupler.WorldSurface`` (numpy arrays) of the frames with meshes."""
+
+
+def _is_cpu(device: str) -> bool:
+    """Whether ``device`` is Warp's CPU, where ``wp.array.numpy()`` shares the array's memory."""
+    return str(device) == "cpu"
 
 
 def _usd_module():

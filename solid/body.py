@@ -311,15 +311,16 @@ class SolidBody:
         return self.origin + g * self.dx
 
     def surface_mesh(self):
-        """Marching cubes of phi = 0 in local space (``solid/mesh.py``).
+        """Marching cubes of phi = 0 in local space, on the body's device (``solid/mesh.py``): the
+        fields are not copied to the host, only the mesh comes back.
 
         Returns:
             vertices (V, 3) float64 local [m], faces (F, 3) int64, vertex temperature (V,) float64 [K],
             vertex char (V,) float64 [0..1] (interpolated from the material cells; empty arrays once
             the solid has burnt away).
         """
-        return _surface_mesh(self.state.phi.numpy(), self.state.temperature.numpy(), self.origin, self.dx,
-                             self.ambient_temperature, char=self.state.char.numpy())
+        return _surface_mesh(self.state.phi, self.state.temperature, self.origin, self.dx,
+                             self.ambient_temperature, char=self.state.char)
 
     def stats(self) -> dict:
         """Frame statistics (host reads).

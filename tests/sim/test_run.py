@@ -3,6 +3,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -125,6 +126,97 @@ def test_a_kill_before_a_checkpoint_loses_no_frame(tmp_path, plume_run, monkeypa
     b = json.load(open(plume_run / "run.json"))
     assert [f["index"] for f in a["frames"]] == [1, 2, 3, 4] and a["status"] == "complete"
     assert [f["fluid"]["max_temperature"] for f in a["frames"]] == [f["fluid"]["max_temperature"] for f in b["frames"]]
+
+
+def test_frames_are_written_behind_the_simulation_from_host_copies(tmp_path, plume_run):
+    """The writer thread writes frame 1 only once the main thread has simulated frame 3 (held
+    back here): its VDB and checkpoint still hold frame 1's fields (host copies, not views of the
+    arrays the simulation goes on changing, as ``numpy()`` gives on the CPU), the simulation runs
+    at most two frames ahead of the frame being written, and the run equals one written in step."""
+    import threading
+
+    from sim import checkpoint
+    from sim.output import vdb
+
+    out = tmp_path / "behind"
+    runner = Runner(load_scene(PLUME, TINY), str(out))
+    real_write, real_save, real_advance = vdb.write_frame, checkpoint.save, runner.sim.advance_frame
+    at_boundary, saved, ahead, threads = {}, {}, [], set()
+    third = threading.Event()
+
+    def advance():
+        rec = real_advance()
+        at_boundary[rec["index"]] = runner.sim.fluid.temperature.numpy().copy()
+        if rec["index"] == 3:
+            third.set()
+        return rec
+
+    def write_frame(path, *args, metadata, **kw):
+        threads.add(threading.current_thread().name)
+        index = metadata["frame"]
+        if index == 1:
+            assert third.wait(120), "the simulation did not go on while frame 1 was being written"
+        ahead.append(runner.sim.frame - index)
+        real_write(path, *args, metadata=metadata, **kw)
+
+    def save(path, states, extra):
+        saved[int(extra["frame"])] = np.array(states["fluid.temperature"])
+        real_save(path, states, extra)
+
+    runner.sim.advance_frame = advance
+    try:
+        vdb.write_frame, checkpoint.save = write_frame, save
+        m = runner.run()
+    finally:
+        vdb.write_frame, checkpoint.save = real_write, real_save
+    assert threads == {"firesim-writer"}
+    assert ahead[0] == 2 and max(ahead) <= 2  # frame 1 in the writer, 2 queued, 3 simulated
+    assert m["status"] == "complete" and [f["index"] for f in m["frames"]] == [1, 2, 3, 4]
+    assert 1 in saved and 4 in saved
+    for k, temperature in saved.items():
+        assert np.array_equal(temperature, at_boundary[k]), k
+    ref = json.load(open(plume_run / "run.json"))
+    shape = m["grid"]["shape"]
+    for fa, fb in zip(m["frames"], ref["frames"]):
+        ga = read_grids(str(out / fa["files"]["vdb"]), shape)
+        gb = read_grids(str(plume_run / fb["files"]["vdb"]), shape)
+        for name in ("temperature", "density", "velocity"):
+            assert np.array_equal(ga[name][0], gb[name][0]), (fa["index"], name)
+    assert main(tiny_args(out, "--resume")) == 0  # the last checkpoint is the last frame's: nothing to redo
+
+
+BARE = """
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split(".")[0] in ("pyvista", "vtk", "openvdb", "pyopenvdb", "pxr"):
+            raise ImportError("blocked for this test: " + name)
+        return None
+sys.meta_path.insert(0, Block())
+from sim.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_meshes_are_written_without_pyvista_openvdb_or_usd(tmp_path):
+    """As on a bare GPU machine: the surface comes from Warp's marching cubes, the PLY and VTP
+    from firesim's own writers, so a run with output.vdb = false needs none of them."""
+    from coupling.coupler import signed_volume
+    from sim.output.meshes import read_ply
+
+    out = tmp_path / "bare"
+    args = ["run", os.path.join(ROOT, "scenes", "match_bend.toml"), "--out", str(out), "--frames", "1"]
+    for o in ("domain.resolution=12", "time.max_substeps=1", "output.vdb=false"):
+        args += ["--set", o]
+    p = subprocess.run([sys.executable, "-c", BARE, *args], cwd=ROOT, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=ROOT), timeout=600)
+    assert p.returncode == 0, p.stderr
+    m = json.load(open(out / "run.json"))
+    entry = m["frames"][0]["files"]["meshes"]["match"]
+    assert set(entry) == {"ply", "vtp"} and os.path.isfile(out / entry["vtp"])
+    verts, faces, arrays = read_ply(str(out / entry["ply"]))
+    assert len(faces) > 100 and signed_volume(verts, faces) > 0.0
+    assert np.all(arrays["temperature"] > 250.0)
 
 
 def test_nonfinite_is_found_on_the_device_in_vector_and_float64_arrays():

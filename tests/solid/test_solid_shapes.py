@@ -76,6 +76,49 @@ def test_surface_mesh_of_a_sphere(device):
     assert np.median(np.abs(tv - (300.0 + 1e5 * v[:, 0]))) < 0.1 * 1e5 * b.dx
 
 
+def _closed_and_consistent(faces):
+    """(every undirected edge in exactly two triangles, every directed edge in exactly one)."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    _, undirected = np.unique(np.sort(e, axis=1), axis=0, return_counts=True)
+    _, directed = np.unique(e, axis=0, return_counts=True)
+    return bool(np.all(undirected == 2)), bool(np.all(directed == 1))
+
+
+def test_surface_mesh_is_closed_wound_outward_and_made_on_the_device(device):
+    """Warp's marching cubes on the body's device: a closed, consistently wound mesh (positive
+    signed volume, close to the solid's), the same whether the fields come as Warp or numpy arrays,
+    and a field with a crossing in every cell (ambiguous cases) closes too."""
+    import warp as wp
+
+    from coupling.coupler import signed_volume
+    from solid.mesh import surface_mesh
+
+    # the stick's 4 cells across lose their edges' corners to the marching cubes (about 4 %)
+    for shape, vol, rel in ((ShapeSpec(kind="sphere", radius=0.002), 4 / 3 * math.pi * 0.002 ** 3, 0.02),
+                            (ShapeSpec(kind="match", length=0.01, width=0.001, head_radius=0.0), 0.01 * 0.001 ** 2,
+                             0.05)):
+        b = SolidBody(shape, SolidMaterial(), 2.5e-4, device=device)
+        v, f, tv, cv = b.surface_mesh()
+        assert isinstance(v, np.ndarray) and v.dtype == np.float64 and f.dtype == np.int64
+        assert _closed_and_consistent(f) == (True, True)
+        assert signed_volume(v, f) == pytest.approx(vol, rel=rel)
+        v2, f2, _, _ = surface_mesh(b.phi.numpy(), b.temperature.numpy(), b.origin, b.dx, b.ambient_temperature,
+                                    char=b.char.numpy(), device=device)
+        assert np.array_equal(f, f2) and np.allclose(v, v2, rtol=0, atol=1e-12)
+        if shape.kind == "match":
+            # the grid alignment (node (i, j, k) at origin + (ijk + 0.5) dx): the stick's end faces,
+            # halfway between two cell centres, lie exactly at x = 0 and x = length
+            assert v[:, 0].min() == pytest.approx(0.0, abs=1e-3 * b.dx)  # float32 phi
+            assert v[:, 0].max() == pytest.approx(0.01, abs=1e-3 * b.dx)
+    rng = np.random.default_rng(0)
+    noisy = rng.standard_normal((16, 16, 16)).astype(np.float32)
+    noisy[[0, -1]], noisy[:, [0, -1]], noisy[:, :, [0, -1]] = 1.0, 1.0, 1.0
+    d_noisy = wp.array(noisy, dtype=float, device=device)
+    v, f, t, c = surface_mesh(d_noisy, wp.full(noisy.shape, 400.0, dtype=float, device=device), np.zeros(3), 1e-3,
+                              293.15)
+    assert len(f) > 1000 and _closed_and_consistent(f) == (True, True) and np.allclose(t, 400.0)
+
+
 def _write(mesh, path):
     mesh.save(str(path))
     return str(path)
