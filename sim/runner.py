@@ -333,9 +333,10 @@ def owned(manifest: dict | None):
         solids = scene.get("solids")
         for s in solids if isinstance(solids, dict) else ():
             if isinstance(s, str) and NAME_PATTERN.fullmatch(s):
-                e = re.escape(s)
-                pats += [rf"meshes/{e}/{e}_\d{{4,}}\.(ply|vtp|usdc)", rf"meshes/{e}\.vtp\.series",
-                         rf"meshes/{e}/{e}_manifest\.usda"]
+                e = re.escape(s) + r"(?:_\d+)?"  # the solid, and the pieces that split off it (NAME_k)
+                pats += [rf"meshes/(?P<s{len(pats)}>{e})/(?P=s{len(pats)})_\d{{4,}}\.(ply|vtp|usdc)",
+                         rf"meshes/{e}\.vtp\.series",
+                         rf"meshes/(?P<m{len(pats)}>{e})/(?P=m{len(pats)})_manifest\.usda"]
     rx = re.compile("|".join(f"(?:{p})" for p in pats)) if pats else None
 
     def test(rel: str) -> bool:
@@ -514,7 +515,7 @@ class Runner:
         dirs = [out] + [os.path.join(out, t) for t in OUTPUT_DIRS]
         meshes = os.path.join(out, "meshes")
         if os.path.isdir(meshes) and not os.path.islink(meshes):
-            dirs += [os.path.join(meshes, s) for s in self.scene.solids]
+            dirs += [os.path.join(meshes, s) for s in self.sim.bodies]  # the scene's solids and their pieces
         for d in dirs:
             if not os.path.isdir(d) or os.path.islink(d):
                 continue

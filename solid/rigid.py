@@ -61,8 +61,11 @@ class RigidState:
 def finish_mass(acc: wp.array2d(dtype=wp.float64), min_mass: float,
                 body_mass: wp.array(dtype=float), body_inv_mass: wp.array(dtype=float),
                 body_com: wp.array(dtype=wp.vec3), body_inertia: wp.array(dtype=wp.mat33),
-                body_inv_inertia: wp.array(dtype=wp.mat33)):
-    """Mass [kg], centre of mass [m] and inertia about it [kg m^2] of each body from its moments."""
+                body_inv_inertia: wp.array(dtype=wp.mat33), body_q: wp.array(dtype=wp.transform)):
+    """Mass [kg], centre of mass [m] and inertia about it [kg m^2] of each body from its moments.
+    Where the burn or the bend moved the centre of mass in the body frame, the frame's origin moves
+    the other way in the world: a change of shape does not move the centre of mass (no external
+    force did), and its velocity, Newton's state, stays that of the same point."""
     b = wp.tid()
     m64 = acc[b, 0]
     floor = wp.float64(min_mass)
@@ -84,6 +87,9 @@ def finish_mass(acc: wp.array2d(dtype=wp.float64), min_mass: float,
     iyy = wp.max(float(sxx + szz + own), i_floor)
     izz = wp.max(float(sxx + syy + own), i_floor)
     I = wp.mat33(ixx, -float(sxy), -float(sxz), -float(sxy), iyy, -float(syz), -float(sxz), -float(syz), izz)
+    X = body_q[b]
+    q = wp.transform_get_rotation(X)
+    body_q[b] = wp.transform(wp.transform_get_translation(X) + wp.quat_rotate(q, body_com[b] - c), q)
     body_mass[b] = m
     body_inv_mass[b] = 1.0 / m
     body_com[b] = c
@@ -248,7 +254,8 @@ class RigidWorld:
         m = self.model
         n = len(self.names)
         wp.launch(finish_mass, n, [self.mass_moments, float(self.params.min_mass), m.body_mass, m.body_inv_mass,
-                                   m.body_com, m.body_inertia, m.body_inv_inertia], device=self.device)
+                                   m.body_com, m.body_inertia, m.body_inv_inertia, self._s0.body_q],
+                  device=self.device)
         # XPBD integrates with its own copies of the inverse mass and inertia (zero for kinematic
         # bodies): refresh them from the model, a kernel launch (capturable)
         self.solver._refresh_kinematic_state()

@@ -192,6 +192,13 @@ def stage_frames(run_dir: str, manifest: dict, frames=None):
     frames = manifest.get("frames", []) if frames is None else frames
     scene = manifest.get("scene") or {}
     solids = [s for s in (scene.get("solids") or {}) if isinstance(s, str) and _NAME.fullmatch(s)]
+    # pieces that split off a scene solid (NAME_k, rigid bodies of their own) from the frame they appear
+    piece = re.compile("|".join(rf"{re.escape(s)}_\d+" for s in solids)) if solids else None
+    for f in frames:
+        listed = (f.get("files") or {}).get("meshes") if isinstance(f, dict) else None
+        for s in listed if isinstance(listed, dict) else ():
+            if isinstance(s, str) and s not in solids and piece is not None and piece.fullmatch(s):
+                solids.append(s)
     meshes = {s: [] for s in solids}
     vdbs = []
     for f in frames:
@@ -281,6 +288,10 @@ def _author_stage(Usd, UsdGeom, UsdVol, Sdf, Vt, Gf, layer, run_dir, manifest, f
         clips.SetClipActive([Gf.Vec2d(float(i), float(k)) for k, (i, _) in enumerate(items)])
         clips.SetClipTimes([Gf.Vec2d(float(i), float(i)) for i, _ in items])
         clips.SetClipManifestAssetPath(Sdf.AssetPath(_asset(manifest_path(name))))
+        if name not in (scene.get("solids") or {}) and items:  # a piece: hidden until it splits off
+            vis = mesh.CreateVisibilityAttr()
+            vis.Set(UsdGeom.Tokens.invisible, Usd.TimeCode(float(items[0][0]) - 1.0))
+            vis.Set(UsdGeom.Tokens.inherited, Usd.TimeCode(float(items[0][0])))
     if vdbs:
         gas, solid_fields = vdb_fields(scene)
         g = manifest.get("grid") or {}
