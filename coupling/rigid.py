@@ -6,8 +6,8 @@ gas, all Warp kernels (no host reads):
   follow the burn and the bend);
 * ``pressure_force``: the gas pressure [Pa] on every fluid face between one of the solid's
   resolved fluid cells (occupancy above one half) and a gas cell: ``p dx^2`` pushing into the solid;
-* ``drag_force``: the sub-grid normal drag on each of the solid's surface cells,
-  ``0.5 rho C_d (u_rel . n) |u_rel . n| n A``, with u_rel the gas velocity one fluid cell outside
+* ``drag_force``: the sub-grid normal drag on each of the solid's windward surface cells (those the
+  gas flows into, u_rel . n < 0), ``0.5 rho C_d (u_rel . n)^2 A`` along -n, with u_rel the gas velocity one fluid cell outside
   the forward-mapped surface point minus the surface's rigid velocity there, n the outward normal
   in the world and A the cell's exposed area (the solid's resolution, not the fluid's, so a solid
   thinner than a fluid cell, a match or a sheet, still feels the gas);
@@ -119,7 +119,7 @@ def drag_force(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, phi: w
                pose_R: wp.array(dtype=wp.mat33), pose_v: wp.array(dtype=wp.vec3),
                f_origin: wp.vec3, f_dx: float, u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
                w: wp.array3d(dtype=float), half_rho_cd: float, b: int, acc: wp.array2d(dtype=float)):
-    """The sub-grid normal drag 0.5 rho C_d (u_rel . n) |u_rel . n| n A on each surface cell."""
+    """The sub-grid normal drag 0.5 rho C_d (u_rel . n)^2 A into each windward surface cell."""
     c = wp.tid()
     k = c % sz
     j = (c // sz) % sy
@@ -135,6 +135,8 @@ def drag_force(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, phi: w
     r = x - nw * offset - pose_v[0]  # the surface point, from the body frame's origin
     us = pose_v[1] + wp.cross(pose_v[2], r)
     un = wp.dot(ug - us, nw)
+    if un >= 0.0:  # a leeward face (the gas leaves it, e.g. the flame rising off a burning top): no push
+        return
     add_force(acc, b, nw * (half_rho_cd * un * wp.abs(un) * area), r)
 
 

@@ -388,8 +388,10 @@ class RigidParams:
     A free solid is a rigid body whose mass, centre of mass and inertia come from its remaining mass
     at every substep (so they change as it burns). Gravity is the scene's vector. The gas pushes it
     by the pressure on the fluid faces around its resolved cells and by a sub-grid normal drag on
-    each surface cell, ``0.5 rho_air C_d (u_rel . n) |u_rel . n| n A`` (``drag_coefficient`` C_d per
-    wetted face: a thin plate broadside to the flow gets 2 C_d on its frontal area). Contacts
+    each windward surface cell (one the gas flows into, u_rel . n < 0), ``0.5 rho_air C_d (u_rel .
+    n)^2 A`` pushing into it (``drag_coefficient`` C_d: a thin plate broadside to the flow gets C_d on
+    its frontal area, about 1.2 measured). Leeward faces get nothing: a sheet lying on the table is
+    not lifted by the flame rising off its top. Contacts
     (Newton's collision pipeline and XPBD solver) are against the ground plane, the domain's walls
     and the other free solids, each solid's collision shape being one box per FFD lattice cell that
     follows the lattice's deformation. ``min_part_mass`` applies to every solid (decomposition)."""
@@ -402,8 +404,9 @@ class RigidParams:
     friction: float = _f(0.5, "1", "Coulomb friction coefficient of every contact (wood on wood about 0.4-0.5)",
                          ge=0.0, le=10.0)
     restitution: float = _f(0.1, "1", "coefficient of restitution of every contact (0: no bounce)", ge=0.0, le=1.0)
-    drag_coefficient: float = _f(0.6, "1", "sub-grid normal drag coefficient per wetted face (0: only the "
-                                 "resolved pressure force of the gas)", ge=0.0, le=100.0)
+    drag_coefficient: float = _f(1.2, "1", "sub-grid normal drag coefficient of the windward faces (a flat "
+                                 "plate broadside: about 1.2; 0: only the resolved pressure force of the gas)",
+                                 ge=0.0, le=100.0)
     gas_force: bool = _f(True, "", "the gas pushes the free solids (pressure and drag); false: only gravity "
                          "and contacts move them")
     substeps: int = _f(4, "", "rigid-body steps per coupled substep", ge=1, le=1000)

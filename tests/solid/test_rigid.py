@@ -383,16 +383,16 @@ def test_the_rigid_mass_follows_the_solid_as_it_burns():
 # --------------------------------------------------------------------------------------------------
 
 def terminal_speed(cd: float) -> float:
-    """A horizontal sheet's relative speed at which its drag, C_d per wetted face on both faces
-    (0.5 rho C_d u^2 (2 A)), carries its weight (grammage A g)."""
-    return math.sqrt(SHEET_GRAMMAGE * G / (RHO_AIR * cd))
+    """A horizontal sheet's relative speed at which its drag, C_d on its windward face
+    (0.5 rho C_d u^2 A), carries its weight (grammage A g)."""
+    return math.sqrt(2.0 * SHEET_GRAMMAGE * G / (RHO_AIR * cd))
 
 
 @pytest.mark.parametrize("cd", [0.6, 1.2])
 def test_a_sheet_falling_through_still_air_follows_the_drag_law(cd):
     """The horizontal paper sheet falls from rest through still air: dv/dt = -g + g (v / u_t)^2,
-    so v(t) = -u_t tanh(g t / u_t), u_t = sqrt(grammage g / (rho C_d)) (1.04 m/s at C_d = 0.6,
-    0.74 m/s at 1.2). The drag grows with the body's own speed (the surface velocity enters u_rel
+    so v(t) = -u_t tanh(g t / u_t), u_t = sqrt(2 grammage g / (rho C_d)) (1.48 m/s at C_d = 0.6,
+    1.04 m/s at 1.2). The drag grows with the body's own speed (the surface velocity enters u_rel
     with the right sign) and with C_d as the law says; 3 % over 0.12 s (it reaches 0.8 u_t)."""
     ut = terminal_speed(cd)
     scene = make_scene({"s": sheet(position=(-0.01, 0.03, 0.01))},
@@ -430,8 +430,8 @@ def _updraft_law(U, k, t_end, n=20000):
 
 @pytest.mark.parametrize("case", ["drag", "no_drag", "no_gas_force"])
 def test_an_updraft_lifts_a_paper_sheet_only_through_its_drag(case):
-    """The sheet at rest in a uniform 3 m/s updraft: its drag, 0.5 rho C_d U^2 on each face, is
-    ten times its weight, so it rises, following dv/dt = (rho C_d / grammage)(U - v)|U - v| - g
+    """The sheet at rest in a uniform 3 m/s updraft: its drag, 0.5 rho C_d U^2 on its windward (lower)
+    face, is four times its weight, so it rises, following dv/dt = (rho C_d / (2 grammage))(U - v)|U - v| - g
     (3 % over 5 ms); with drag_coefficient = 0 (the sub-grid sheet resolves no pressure force) or
     gas_force = false it falls at g."""
     U = 3.0
@@ -444,7 +444,7 @@ def test_an_updraft_lifts_a_paper_sheet_only_through_its_drag(case):
     t = times(recs)
     vy = series(recs, "s", "velocity")[:, 1]
     if case == "drag":
-        k = RHO_AIR * 0.6 / SHEET_GRAMMAGE
+        k = RHO_AIR * 0.6 / (2.0 * SHEET_GRAMMAGE)
         assert vy[-1] > 0.0 and series(recs, "s", "center_of_mass")[-1, 1] > 0.0
         assert vy == pytest.approx([_updraft_law(U, k, ti, 2000) for ti in t], rel=0.03)
     else:
