@@ -321,6 +321,7 @@ class Coupler:
         rw = self.rigid
         f = self.port
         nx, ny, nz = self._f_shape
+        gh = rw.params.ground_height if rw.ground is not None else None
         rw.begin()
         for b, name in enumerate(self.free):
             cs = self.solids[name]
@@ -342,7 +343,8 @@ class Coupler:
                     wp.launch(KR.drag_force, body.phi.size,
                               [*self._solid_grid(body), body.phi, body.surface_area, self.gas_offset,
                                *self._forward_args(cs), cs.pose_R, cs.pose_v, self._f_origin, self._f_dx,
-                               f.u, f.v, f.w, 0.5 * float(f.air_density) * float(rw.params.drag_coefficient),
+                               self._f_hi, f.u, f.v, f.w, self._up, float(gh or 0.0), int(gh is not None),
+                               0.5 * float(f.air_density) * float(rw.params.drag_coefficient),
                                b, rw.force_moments], device=self.device)
         rw.finish()
         rw.step(dt)

@@ -10,7 +10,8 @@ gas, all Warp kernels (no host reads):
   gas flows into, u_rel . n < 0), ``0.5 rho C_d (u_rel . n)^2 A`` along -n, with u_rel the gas velocity one fluid cell outside
   the forward-mapped surface point minus the surface's rigid velocity there, n the outward normal
   in the world and A the cell's exposed area (the solid's resolution, not the fluid's, so a solid
-  thinner than a fluid cell, a match or a sheet, still feels the gas);
+  thinner than a fluid cell, a match or a sheet, still feels the gas); a face with no gas in front
+  of it (its sample point outside the domain or below the ground: lying on the table) gets none;
 * ``box_transforms``: each collision box to its deformed lattice cell (centre, and the frame of its
   edges).
 
@@ -117,9 +118,12 @@ def drag_force(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, phi: w
                tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33),
                rest_x0: wp.array(dtype=wp.vec3), deformed: wp.array(dtype=wp.vec3),
                pose_R: wp.array(dtype=wp.mat33), pose_v: wp.array(dtype=wp.vec3),
-               f_origin: wp.vec3, f_dx: float, u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
-               w: wp.array3d(dtype=float), half_rho_cd: float, b: int, acc: wp.array2d(dtype=float)):
-    """The sub-grid normal drag 0.5 rho C_d (u_rel . n)^2 A into each windward surface cell."""
+               f_origin: wp.vec3, f_dx: float, f_hi: wp.vec3, u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
+               w: wp.array3d(dtype=float), up: wp.vec3, ground: float, has_ground: int,
+               half_rho_cd: float, b: int, acc: wp.array2d(dtype=float)):
+    """The sub-grid normal drag 0.5 rho C_d (u_rel . n)^2 A into each windward surface cell. A face
+    whose gas sample point lies outside the domain or below the ground plane has no gas in front of
+    it (it lies on the floor or against a wall): no drag."""
     c = wp.tid()
     k = c % sz
     j = (c // sz) % sy
@@ -131,6 +135,10 @@ def drag_force(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, phi: w
     n = grad_phi(phi, i, j, k, sx, sy, sz)
     x, nw = surface_frame_world(p, n, phi[i, j, k], s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v,
                                 rest_inv, rest_x0, deformed, pose_R[0], pose_v[0])
+    if x[0] < f_origin[0] or x[1] < f_origin[1] or x[2] < f_origin[2] or x[0] > f_hi[0] or x[1] > f_hi[1] or x[2] > f_hi[2]:
+        return
+    if has_ground != 0 and wp.dot(x, up) < ground:
+        return
     ug = sample_velocity(u, v, w, (x - f_origin) / f_dx)
     r = x - nw * offset - pose_v[0]  # the surface point, from the body frame's origin
     us = pose_v[1] + wp.cross(pose_v[2], r)

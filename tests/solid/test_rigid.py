@@ -451,6 +451,24 @@ def test_an_updraft_lifts_a_paper_sheet_only_through_its_drag(case):
         assert vy == pytest.approx(-G * t, rel=1e-3)
 
 
+@pytest.mark.parametrize("where", ["on_the_floor", "above_the_floor"])
+def test_only_gas_in_front_of_a_face_pushes_it(where):
+    """The sheet in the 3 m/s updraft, lying on the domain's floor (the ground plane there) or held
+    1 cm above it: lying, its lower face has no gas in front of it and its upper face is leeward
+    (the gas leaves it), so nothing lifts it and it stays down; above the floor the same updraft
+    lifts it (four times its weight). A drag on both faces (suction on the leeward one) would lift
+    it off the floor too."""
+    y = -0.02 + 0.0005 if where == "on_the_floor" else -0.01
+    scene = make_scene({"s": sheet(position=(-0.01, y, 0.01))}, time={"fps": 500},
+                       rigid={"gas_force": True, "ground_height": -0.02})
+    _, recs = run(scene, frames=10, setup=_updraft(3.0))
+    c = series(recs, "s", "center_of_mass")[:, 1]
+    if where == "on_the_floor":
+        assert np.all(c < -0.02 + 0.0006) and "ground" in recs[-1]["solids"]["s"]["rigid"]["touching"]
+    else:
+        assert c[-1] > y + 0.001
+
+
 @pytest.mark.parametrize("head_density", [None, 2000.0])
 def test_drag_torque_turns_the_heavy_end_downwind(head_density):
     """A horizontal match in a 6 m/s updraft: the drag, spread over its length, lifts it (it rises)
