@@ -328,7 +328,8 @@ class Coupler:
             body = cs.body
             lat = cs.proxy.lattice
             wp.launch(KR.mass_moments, body.phi.size,
-                      [*self._solid_grid(body), body.mass, *self._forward_args(cs), b, rw.mass_moments],
+                      [*self._solid_grid(body), body.mass, *self._forward_args(cs), cs.vertex_velocity, b,
+                       rw.mass_moments],
                       device=self.device)
             lnx, lny, _ = lat.dims
             wp.launch(KR.box_transforms, rw.shape_count[b], [lat.deformed, lnx, lny, rw.box_cells[b],
@@ -346,7 +347,7 @@ class Coupler:
                                self._f_hi, f.u, f.v, f.w, self._up, float(gh or 0.0), int(gh is not None),
                                0.5 * float(f.air_density) * float(rw.params.drag_coefficient),
                                b, rw.force_moments], device=self.device)
-        rw.finish()
+        rw.finish(dt)
         rw.step(dt)
         self._sync_free()
 

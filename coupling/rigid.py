@@ -35,9 +35,10 @@ wp.set_module_options({"enable_backward": False})
 def mass_moments(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, mass: wp.array3d(dtype=wp.float64),
                  lat_lo: wp.vec3, lat_hi: wp.vec3, lat_cell: wp.vec3, lnx: int, lny: int, lnz: int,
                  tet_v: wp.array2d(dtype=wp.int32), rest_inv: wp.array(dtype=wp.mat33),
-                 rest_x0: wp.array(dtype=wp.vec3), deformed: wp.array(dtype=wp.vec3), b: int,
-                 acc: wp.array2d(dtype=wp.float64)):
-    """acc[b] += (m, m x, m x x^T, m dx^2 / 6) of each cell with mass, x its deformed-local centre."""
+                 rest_x0: wp.array(dtype=wp.vec3), deformed: wp.array(dtype=wp.vec3),
+                 vertex_velocity: wp.array(dtype=wp.vec3), b: int, acc: wp.array2d(dtype=wp.float64)):
+    """acc[b] += (m, m x, m x x^T, m dx^2 / 6, m v) of each cell with mass, x its deformed-local centre
+    and v the FFD's velocity there (the lattice vertices' last motion through the same weights)."""
     c = wp.tid()
     k = c % sz
     j = (c // sz) % sy
@@ -61,6 +62,12 @@ def mass_moments(s_origin: wp.vec3, s_dx: float, sx: int, sy: int, sz: int, mass
     wp.atomic_add(acc, b, 8, m * x0 * x2)
     wp.atomic_add(acc, b, 9, m * x1 * x2)
     wp.atomic_add(acc, b, 10, m * wp.float64(s_dx * s_dx / 6.0))
+    if t >= 0:
+        vl = (vertex_velocity[tet_v[t, 0]] * bw[0] + vertex_velocity[tet_v[t, 1]] * bw[1]
+              + vertex_velocity[tet_v[t, 2]] * bw[2] + vertex_velocity[tet_v[t, 3]] * bw[3])
+        wp.atomic_add(acc, b, 11, m * wp.float64(vl[0]))
+        wp.atomic_add(acc, b, 12, m * wp.float64(vl[1]))
+        wp.atomic_add(acc, b, 13, m * wp.float64(vl[2]))
 
 
 @wp.func

@@ -37,9 +37,9 @@ from .params import RigidParams
 
 wp.set_module_options({"enable_backward": False})
 
-MOMENTS = 11
-"""Slots of ``mass_moments`` per body: m, m x (3), m x x^T (xx, yy, zz, xy, xz, yz), and the cells'
-own inertia sum(m dx^2 / 6)."""
+MOMENTS = 14
+"""Slots of ``mass_moments`` per body: m, m x (3), m x x^T (xx, yy, zz, xy, xz, yz), the cells' own
+inertia sum(m dx^2 / 6), and m v (3) with v the FFD's velocity of the matter in the body frame."""
 
 
 @dataclass(eq=False)
@@ -58,14 +58,18 @@ class RigidState:
 
 
 @wp.kernel
-def finish_mass(acc: wp.array2d(dtype=wp.float64), min_mass: float,
+def finish_mass(acc: wp.array2d(dtype=wp.float64), min_mass: float, dt: float,
                 body_mass: wp.array(dtype=float), body_inv_mass: wp.array(dtype=float),
                 body_com: wp.array(dtype=wp.vec3), body_inertia: wp.array(dtype=wp.mat33),
-                body_inv_inertia: wp.array(dtype=wp.mat33), body_q: wp.array(dtype=wp.transform)):
-    """Mass [kg], centre of mass [m] and inertia about it [kg m^2] of each body from its moments.
-    Where the burn or the bend moved the centre of mass in the body frame, the frame's origin moves
-    the other way in the world: a change of shape does not move the centre of mass (no external
-    force did), and its velocity, Newton's state, stays that of the same point."""
+                body_inv_inertia: wp.array(dtype=wp.mat33), body_q: wp.array(dtype=wp.transform),
+                body_qd: wp.array(dtype=wp.spatial_vector)):
+    """Mass [kg], centre of mass [m] and inertia about it [kg m^2] of each body from its moments,
+    and what the change of its centre of mass c in the body frame since the last substep means
+    for the rigid state. Two things move c. The FFD moves the matter in the body frame (by
+    dt sum(m v_ffd) / M, ``acc[b, 11:14]``): an internal motion, which cannot move the centre of mass
+    in the world, so the frame's origin moves the other way. Burning removes matter (the rest of the
+    change): the matter left does not move, nor change its velocity, so the frame stays and the
+    velocity of the new centre of mass is that of its point, v + w x (c_new - c_old)."""
     b = wp.tid()
     m64 = acc[b, 0]
     floor = wp.float64(min_mass)
@@ -89,7 +93,12 @@ def finish_mass(acc: wp.array2d(dtype=wp.float64), min_mass: float,
     I = wp.mat33(ixx, -float(sxy), -float(sxz), -float(sxy), iyy, -float(syz), -float(sxz), -float(syz), izz)
     X = body_q[b]
     q = wp.transform_get_rotation(X)
-    body_q[b] = wp.transform(wp.transform_get_translation(X) + wp.quat_rotate(q, body_com[b] - c), q)
+    moved = wp.vec3(float(acc[b, 11] / m64), float(acc[b, 12] / m64), float(acc[b, 13] / m64)) * dt
+    body_q[b] = wp.transform(wp.transform_get_translation(X) - wp.quat_rotate(q, moved), q)
+    lost = c - moved - body_com[b]  # where the burn moved the centre of mass, in the body frame
+    qd = body_qd[b]
+    w = wp.spatial_bottom(qd)
+    body_qd[b] = wp.spatial_vector(wp.spatial_top(qd) + wp.cross(w, wp.quat_rotate(q, lost)), w)
     body_mass[b] = m
     body_inv_mass[b] = 1.0 / m
     body_com[b] = c
@@ -249,13 +258,14 @@ class RigidWorld:
         self.mass_moments.zero_()
         self.force_moments.zero_()
 
-    def finish(self) -> None:
-        """Moments -> Newton's mass properties and ``body_f``."""
+    def finish(self, dt: float) -> None:
+        """Moments -> Newton's mass properties and ``body_f`` (``dt`` [s]: the substep the FFD's
+        velocities in the moments moved the matter over)."""
         m = self.model
         n = len(self.names)
-        wp.launch(finish_mass, n, [self.mass_moments, float(self.params.min_mass), m.body_mass, m.body_inv_mass,
-                                   m.body_com, m.body_inertia, m.body_inv_inertia, self._s0.body_q],
-                  device=self.device)
+        wp.launch(finish_mass, n, [self.mass_moments, float(self.params.min_mass), float(dt), m.body_mass,
+                                   m.body_inv_mass, m.body_com, m.body_inertia, m.body_inv_inertia, self._s0.body_q,
+                                   self._s0.body_qd], device=self.device)
         # XPBD integrates with its own copies of the inverse mass and inertia (zero for kinematic
         # bodies): refresh them from the model, a kernel launch (capturable)
         self.solver._refresh_kinematic_state()

@@ -99,39 +99,60 @@ def test_finish_force_moves_the_torque_to_the_centre_of_mass():
             assert np.all(f == 0.0)
 
 
-def _finish_mass(acc, min_mass, com0=None, q=(0.0, 0.0, 0.0, 1.0)):
+def _finish_mass(acc, min_mass, com0=None, q=(0.0, 0.0, 0.0, 1.0), qd=(0.0,) * 6, dt=0.001):
     n = acc.shape[0]
     arrs = {k: wp.zeros(n, dtype=t, device="cpu") for k, t in
             (("m", float), ("im", float), ("c", wp.vec3), ("I", wp.mat33), ("iI", wp.mat33))}
     if com0 is not None:
         arrs["c"].assign(np.asarray(com0, dtype=np.float32))
     X = wp.array([wp.transform(wp.vec3(0.01, 0.02, 0.03), wp.quat(*q))] * n, dtype=wp.transform, device="cpu")
-    wp.launch(SR.finish_mass, n, [wp.array(acc, dtype=wp.float64, device="cpu"), float(min_mass), arrs["m"],
-                                  arrs["im"], arrs["c"], arrs["I"], arrs["iI"], X], device="cpu")
+    V = wp.array([wp.spatial_vector(*qd)] * n, dtype=wp.spatial_vector, device="cpu")
+    wp.launch(SR.finish_mass, n, [wp.array(acc, dtype=wp.float64, device="cpu"), float(min_mass), float(dt),
+                                  arrs["m"], arrs["im"], arrs["c"], arrs["I"], arrs["iI"], X, V], device="cpu")
     out = {k: a.numpy().astype(np.float64) for k, a in arrs.items()}
     out["q"] = X.numpy().astype(np.float64)
+    out["qd"] = V.numpy().astype(np.float64)
     return out
 
 
-def test_a_change_of_shape_moves_the_body_frame_not_the_centre_of_mass():
-    # the centre of mass moves from c0 to c1 in the body frame (the solid burnt or bent): the frame's
-    # origin moves by R (c0 - c1) in the world, so the world centre of mass stays where it was
-    c0, c1 = np.array([0.01, 0.0, 0.0]), np.array([0.004, 0.002, -0.001])
-    acc = np.zeros((1, 11))
-    acc[0, 0] = 2.0e-4
-    acc[0, 1:4] = 2.0e-4 * c1
-    acc[0, 4:7] = 2.0e-4 * c1 ** 2 + 1e-12
-    acc[0, 7:10] = 2.0e-4 * np.array([c1[0] * c1[1], c1[0] * c1[2], c1[1] * c1[2]])
-    h = np.sin(np.pi / 6)
-    q = (0.0, 0.0, h, np.cos(np.pi / 6))  # 60 degrees about z
-    out = _finish_mass(acc, 1e-9, com0=[c0], q=q)
-    R = np.array([[np.cos(np.pi / 3), -np.sin(np.pi / 3), 0.0], [np.sin(np.pi / 3), np.cos(np.pi / 3), 0.0],
-                  [0.0, 0.0, 1.0]])
-    t0 = np.array([0.01, 0.02, 0.03])
+def _point_mass_moments(m, c, v=(0.0, 0.0, 0.0)):
+    acc = np.zeros((1, MOMENTS))
+    acc[0, 0] = m
+    acc[0, 1:4] = m * np.asarray(c)
+    acc[0, 4:7] = m * np.asarray(c) ** 2 + 1e-12
+    acc[0, 7:10] = m * np.array([c[0] * c[1], c[0] * c[2], c[1] * c[2]])
+    acc[0, 11:14] = m * np.asarray(v)
+    return acc
+
+
+_Q60 = (0.0, 0.0, np.sin(np.pi / 6), np.cos(np.pi / 6))  # 60 degrees about z
+_R60 = np.array([[np.cos(np.pi / 3), -np.sin(np.pi / 3), 0.0], [np.sin(np.pi / 3), np.cos(np.pi / 3), 0.0],
+                 [0.0, 0.0, 1.0]])
+_T0 = np.array([0.01, 0.02, 0.03])
+
+
+def test_the_ffd_moving_matter_moves_the_body_frame_not_the_centre_of_mass():
+    # the FFD moved the matter by v dt in the body frame (c0 -> c1 = c0 + v dt): an internal motion,
+    # so the frame's origin moves by -R v dt in the world and the world centre of mass stays put
+    c0, v, dt = np.array([0.01, 0.0, 0.0]), np.array([-3.0, 1.0, -0.5]), 0.002
+    c1 = c0 + v * dt
+    out = _finish_mass(_point_mass_moments(2.0e-4, c1, v), 1e-9, com0=[c0], q=_Q60, qd=(0, 0, 0, 0, 0, 5.0), dt=dt)
     t1 = out["q"][0, :3]
     assert np.allclose(out["c"][0], c1, atol=1e-7)
-    assert np.allclose(R @ c1 + t1, R @ c0 + t0, atol=1e-7)  # the world centre of mass did not move
-    assert np.allclose(out["q"][0, 3:], q, atol=1e-7)  # nor did the frame turn
+    assert np.allclose(_R60 @ c1 + t1, _R60 @ c0 + _T0, atol=1e-7)  # the world centre of mass did not move
+    assert np.allclose(out["q"][0, 3:], _Q60, atol=1e-7)  # nor did the frame turn
+    assert np.allclose(out["qd"][0], [0, 0, 0, 0, 0, 5.0], atol=1e-6)  # nor the velocity change
+
+
+def test_a_burn_moving_the_centre_of_mass_leaves_the_matter_where_it_was():
+    # matter burnt away moved the centre of mass from c0 to c1 (no FFD motion): the frame stays, and
+    # the new centre of mass, a point of the spinning body, moves at v + w x R (c1 - c0)
+    c0, c1 = np.array([0.01, 0.0, 0.0]), np.array([0.004, 0.002, -0.001])
+    w = np.array([0.0, 0.0, 5.0])
+    out = _finish_mass(_point_mass_moments(2.0e-4, c1), 1e-9, com0=[c0], q=_Q60, qd=(0.1, 0, 0, *w))
+    assert np.allclose(out["q"][0, :3], _T0, atol=1e-7)
+    assert np.allclose(out["qd"][0, :3], np.array([0.1, 0, 0]) + np.cross(w, _R60 @ (c1 - c0)), atol=1e-6)
+    assert np.allclose(out["qd"][0, 3:], w, atol=1e-6)
 
 
 def test_finish_mass_gives_the_mass_centre_and_inertia_of_the_moments_and_floors_them():
