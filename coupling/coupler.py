@@ -413,7 +413,8 @@ class Coupler:
     # -- once per frame ---------------------------------------------------------------------------
     def decompose(self, min_part_mass: float, dt: float) -> list:
         """Decomposition, once per frame (``solid.decompose``): each solid's material is labelled by
-        connected part; every part lighter than ``min_part_mass`` [kg] other than the heaviest is
+        connected part. One part stays the solid: the one at the held end of a held solid (what the
+        hand holds), else the heaviest. Every other part lighter than ``min_part_mass`` [kg] is
         released to the gas, its fuel gas (``fuel_yield`` of its burnable share) into the fuel as
         pyrolysis fuel is (``inject_fuel``, with ``dt`` [s] the substep's for the volatiles' heating) and
         the rest into the smoke, booked as lost mass; the solid's books and the fuel books stay
@@ -430,6 +431,12 @@ class Coupler:
             parts = D.find_parts(body)
             masses = list(parts.masses.items())
             cs.parts = parts.count
+            if parts.count > 1 and cs.pose.kind == "held":  # what the hand holds stays: the held end's part
+                labels = parts.labels.numpy()
+                i_of = np.argwhere(labels >= 0)[:, 0]
+                i = i_of.min() if cs.pose.held_end == "tail" else i_of.max()
+                keep = int(labels[i][labels[i] >= 0][0])
+                masses = [(keep, parts.masses[keep])] + [(lab, m) for lab, m in masses if lab != keep]
             release = [lab for lab, m in masses[1:] if m < min_part_mass]
             for lab, m in masses[1:]:
                 if m >= min_part_mass:

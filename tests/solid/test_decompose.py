@@ -156,3 +156,20 @@ def test_a_run_with_a_piece_resumes_bit_for_bit(tmp_path):
     assert np.array_equal(qa, qb) and qa[0, 1] < -0.005  # the piece has fallen, identically
     assert np.array_equal(a.fluid.temperature.numpy(), b.fluid.temperature.numpy())
     assert np.array_equal(a.bodies["m_1"].temperature.numpy(), b.bodies["m_1"].temperature.numpy())
+
+
+def test_the_held_end_stays_held_when_the_rest_comes_off():
+    # cut 4.5 mm from the held tail: the short tail part is the lighter, yet it is what the hand holds;
+    # the long head part falls
+    sim = _held_stick()
+    sim.advance_frame()
+    _cut(sim, x_lo=0.0045, x_hi=0.0055)
+    rec = sim.advance_frame()["solids"]
+    assert set(rec) == {"m", "m_1"}
+    b = sim.bodies["m"]
+    x = b.origin[0] + (np.arange(b.shape[0]) + 0.5) * b.dx
+    assert b.mass.numpy()[x < 0.0045].sum() > 0.0 and b.mass.numpy()[x > 0.0055].sum() == 0.0
+    assert rec["m_1"]["mass"] > 5 * rec["m"]["mass"]
+    rec = sim.advance_frame()["solids"]
+    assert rec["m_1"]["rigid"]["velocity"][1] < -0.1 and rec["m"]["rigid"] is None  # it falls
+    assert rec["m_1"]["rigid"]["center_of_mass"][1] < -0.005
