@@ -77,7 +77,7 @@ def scene_reference() -> str:
     rows = describe(Scene, "")
     top = [r for r in rows if "." not in r[0] and r[0] not in ("solids", "ignition", "burner")]
     parts.append("\n## Top level\n\n" + _table(top))
-    for section in ("domain", "time", "fluid", "ffd", "output"):
+    for section in ("domain", "time", "fluid", "ffd", "rigid", "output"):
         sec = [r for r in rows if r[0].startswith(section + ".")]
         parts.append(f"\n## [{section}]\n\n" + _table(sec))
     parts.append("\n## [solids.NAME]\n\n" + _table(describe(SolidConfig, "solids.NAME")))
