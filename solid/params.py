@@ -411,7 +411,7 @@ class RigidParams:
                          "and contacts move them")
     substeps: int = _f(4, "", "rigid-body steps per coupled substep", ge=1, le=1000)
     iterations: int = _f(8, "", "XPBD constraint iterations per rigid-body step", ge=1, le=1000)
-    contact_gap: float = _f(5.0e-4, "m", "contact detection distance: shapes closer than this make contacts",
+    contact_gap: float = _f(5.0e-4, "m", "contact detection gap of each shape: two shapes closer than the sum of their gaps, twice this, make contacts",
                             gt=0.0, le=1.0)
     min_part_mass: float = _f(1.0e-6, "kg", "decomposition, for every solid: once per frame, each part of a "
                               "solid's material that has come apart from its heaviest part and is lighter than "
