@@ -21,6 +21,9 @@ Model summary (the kernels of ``fluid/combustion.py`` and ``fluid/forces.py`` im
   ``-g * buoyancy_thermal * (T - T_amb) / T_amb + g * buoyancy_smoke * smoke / air_density``
   against the scene's gravity vector ``g``.
 * Vorticity confinement (Fedkiw, Stam & Jensen 2001): ``f = epsilon * dx * (N x omega)``.
+* Diffusion (fluid/diffusion.py): heat, fuel and smoke diffuse with ``gas_diffusivity``
+  (D_amb (T/T_amb)^n), the velocity with the viscosity ``gas_prandtl_number`` times it: the
+  molecular mixing and drag of a laminar flame.
 * Cooling: Newtonian ``dT/dt = -cooling_rate (T - T_amb)`` and optional optically thin
   radiation ``dT/dt = -4 kappa sigma (T^4 - T_amb^4) / (air_density * specific_heat)``.
 """
@@ -107,6 +110,19 @@ class FluidParams:
                                      "radiative cooling dT/dt = -4 kappa sigma (T^4 - T_amb^4)/(rho c_p); "
                                      "0 disables it", ge=0.0)
     """Absorption coefficient of the radiative T^4 cooling [1/m]."""
+    gas_diffusivity: float = _f(2.1e-5, "m^2/s", "molecular diffusivity of heat, fuel and smoke in the gas "
+                                "at the ambient temperature (air: 2.1e-5; Lewis number 1), rising as "
+                                "(T/T_amb)^gas_diffusivity_exponent; it mixes a laminar flame's fuel with "
+                                "the air and cools its plume (fluid/diffusion.py); 0 disables it", ge=0.0)
+    """Gas diffusivity at ambient temperature [m^2/s]."""
+    gas_diffusivity_exponent: float = _f(1.75, "1", "exponent n of the diffusivity's temperature law "
+                                         "D = gas_diffusivity (T/T_amb)^n (air: ~1.75 over 300-2000 K)",
+                                         ge=0.0, le=3.0)
+    """Temperature exponent of the gas diffusivity [dimensionless]."""
+    gas_prandtl_number: float = _f(0.7, "1", "Prandtl number nu / D of the gas: its kinematic viscosity "
+                                   "is gas_prandtl_number * gas_diffusivity (T/T_amb)^n (air: 0.7); 0 leaves the "
+                                   "velocity undiffused", ge=0.0, le=10.0)
+    """Prandtl number of the gas [dimensionless]."""
     smoke_dissipation: float = _f(0.1, "1/s", "exponential decay rate of the smoke density", ge=0.0)
     """Decay rate of smoke [1/s]."""
     flame_dissipation: float = _f(30.0, "1/s", "exponential decay rate of the flame field once the "

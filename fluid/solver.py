@@ -10,7 +10,8 @@ Jensen 2002), one ``step(dt)`` per substep:
    domain; fuel and smoke, densities, in conservative form (diluted locally by the expansion,
    exp(-div u dt)); the fuel optionally gets a global conservative correction of what the
    interpolation loses or gains; the far field beyond open faces is ambient air at rest;
-3. combustion (heat release, smoke, flame, expansion source S) and cooling/dissipation;
+3. molecular diffusion of heat, fuel and smoke (``fluid.diffusion``; the laminar flame's mixing);
+   combustion (heat release, smoke, flame, expansion source S) and cooling/dissipation;
 4. forces: ideal-gas buoyancy and smoke weight against the gravity vector, vorticity confinement,
    applied on the faces in the same pass that imposes the face boundary conditions (0 on walls,
    the solid's velocity on faces touching a solid);
@@ -23,7 +24,7 @@ The step holds no host reads and keeps every array's identity (``coupling`` hold
 into the canonical arrays, so the step can be captured as a graph and replayed.
 
 The stages live beside their kernels: ``fluid.advection`` (``Advector``), ``fluid.combustion``,
-``fluid.forces``, ``fluid.boundary``, ``fluid.projection`` (``Projector``, around
+``fluid.forces``, ``fluid.diffusion``, ``fluid.boundary``, ``fluid.projection`` (``Projector``, around
 ``fluid.pressure.PressureSolver``), ``fluid.diagnostics``; this module orchestrates them. The
 arrays that define a run are ``FluidSolver.state`` (``fluid.state.FluidState``), the buffers a
 substep recomputes ``FluidSolver.scratch``, and coupling sees only ``FluidSolver.port``.
@@ -41,6 +42,7 @@ from scipy.constants import sigma as STEFAN_BOLTZMANN
 from . import boundary as B
 from . import combustion as C
 from . import diagnostics as D
+from . import diffusion as Dif
 from . import forces as F
 from .advection import Advector, advect_scalar, advect_velocity
 from .grid import FluidGrid
@@ -168,7 +170,24 @@ class FluidSolver:
         s, x = self.state, self.scratch
         conserve = 1 if p.conserve_fuel else 0
 
-        # 3. combustion, cooling, dissipation -> canonical scalar fields and the source S
+        # 3. molecular diffusion of heat, fuel and smoke, and the viscous term: an even count of sweeps
+        # (each within the explicit bound for the larger of D and nu) through the state's buffers,
+        # which steps 4 and 5 rewrite anyway, so the results end in the advected buffers
+        n = Dif.sweeps(p.gas_diffusivity * max(1.0, p.gas_prandtl_number), p.gas_diffusivity_exponent,
+                       self.ambient_temperature, p.adiabatic_flame_temperature, dt, g.dx)
+        if n:
+            lam = p.gas_diffusivity * (dt / n) / (g.dx * g.dx)
+            t_amb, t_cap, expo = self.ambient_temperature, p.adiabatic_flame_temperature, p.gas_diffusivity_exponent
+            bufs = ((x.t_adv, x.f_adv, x.d_adv), (s.temperature, s.fuel, s.density))
+            for i in range(n):
+                launch(Dif.diffuse, s.temperature, [*bufs[i % 2], *bufs[(i + 1) % 2], x.solid, lam, expo, t_amb, t_cap], d)
+            if p.gas_prandtl_number > 0.0:
+                for c, faces in enumerate(((x.u_adv, s.u), (x.v_adv, s.v), (x.w_adv, s.w))):
+                    for i in range(n):
+                        launch(Dif.diffuse_face, faces[0], [faces[i % 2], faces[(i + 1) % 2], x.t_adv, c,
+                                                            p.gas_prandtl_number * lam, expo, t_amb, t_cap], d)
+
+        # 4. combustion, cooling, dissipation -> canonical scalar fields and the source S
         rho_cp = p.air_density * p.specific_heat
         launch(C.react_and_cool, s.temperature,
                [x.t_adv, x.f_adv, x.d_adv, x.l_adv,
@@ -178,7 +197,7 @@ class FluidSolver:
                 1.0 / p.flame_reference_rate, p.expansion, p.smoke_dissipation, p.flame_dissipation,
                 p.cooling_rate, 4.0 * p.radiative_absorption * STEFAN_BOLTZMANN / rho_cp], d)
 
-        # 4. forces: buoyancy, smoke weight, vorticity confinement -> canonical velocity
+        # 5. forces: buoyancy, smoke weight, vorticity confinement -> canonical velocity
         if self.confine:
             launch(F.vorticity, x.omega, [x.u_adv, x.v_adv, x.w_adv, x.omega, 1.0 / g.dx], d)
         launch(F.cell_force, s.temperature,
@@ -194,7 +213,7 @@ class FluidSolver:
     def _project(self, dt: float) -> None:
         p, s, x = self.params, self.state, self.scratch
         proj = self.projector
-        # 5. projection: div u = S
+        # 6. projection: div u = S
         proj.project((s.u, s.v, s.w), x.source, x.solid, x.solid_velocity, s.pressure, dt,
                      p.air_density, enforced=True)
 

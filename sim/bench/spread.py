@@ -10,7 +10,7 @@ Each variant is the scene run for ``--seconds`` at one fluid resolution and one 
 stick: the held pose turned by the tilt [deg] about the horizontal axis across the stick, so that a
 negative tilt points the head down and a positive one up (gravity stays the scene's vector; the
 domain is made ``TILT_HEIGHT`` times taller and centred on the stick's tilted span so the flame
-fits). Per frame it records the stick's ``burn_front`` [m] (run.json's statistic: the distance from
+fits, at the level scene's cell size: its resolution is raised with its longest edge). Per frame it records the stick's ``burn_front`` [m] (run.json's statistic: the distance from
 the head end of the farthest pyrolysing cell), ``charred_length`` [m], mass [kg], bend angle [deg]
 and tip rise [m]; at the end the lattice's segment axes.
 
@@ -84,7 +84,11 @@ def _tilt_overrides(scene, name: str, tilt_deg: float) -> list:
     if new_origin[up_axis] + new_size[up_axis] < hi_stick + 0.5 * size[up_axis]:
         new_size[up_axis] = hi_stick + 0.5 * size[up_axis] - new_origin[up_axis]
     ax = ",".join(f"{v:.9g}" for v in across)
-    out = [f"solids.{name}.pose.rotation=[{ax},{tilt_deg:.9g}]",
+    # the same cells as the level scene: the resolution counts cells along the longest edge, which
+    # the taller domain changes (a coarser grid spreads a flame faster, so the tilts would not compare)
+    resolution = max(8, int(round(float(new_size.max()) / scene.domain.cell_size())))
+    new_size = new_size * (resolution * scene.domain.cell_size() / float(new_size.max()))
+    out = [f"solids.{name}.pose.rotation=[{ax},{tilt_deg:.9g}]", f"domain.resolution={resolution}",
            "domain.size=[" + ",".join(f"{v:.9g}" for v in new_size) + "]",
            "domain.origin=[" + ",".join(f"{v:.9g}" for v in new_origin) + "]"]
     # the igniters turn with the stick about its held point (Rodrigues' rotation)

@@ -21,7 +21,8 @@ from fluid.advection import advect_scalar
 T_AMB = 293.15
 QUIET = dataclasses.replace(FluidParams(), vorticity_confinement=0.0, buoyancy_thermal=0.0, buoyancy_smoke=0.0,
                             cooling_rate=0.0, radiative_absorption=0.0, smoke_dissipation=0.0,
-                            flame_dissipation=0.0, velocity_dissipation=0.0, conserve_fuel=False)
+                            flame_dissipation=0.0, velocity_dissipation=0.0, conserve_fuel=False,
+                            gas_diffusivity=0.0)
 
 
 def _uniform_v(device, shape, speed):

@@ -25,7 +25,8 @@ SIGMA = 5.670374419e-8  # Stefan-Boltzmann [W/(m^2 K^4)]
 # every switchable term off: a test turns on the one it checks
 QUIET = dataclasses.replace(FluidParams(), vorticity_confinement=0.0, buoyancy_thermal=0.0, buoyancy_smoke=0.0,
                             cooling_rate=0.0, radiative_absorption=0.0, smoke_dissipation=0.0,
-                            flame_dissipation=0.0, velocity_dissipation=0.0, conserve_fuel=False)
+                            flame_dissipation=0.0, velocity_dissipation=0.0, conserve_fuel=False,
+                            gas_diffusivity=0.0)
 
 
 def _f32(a):

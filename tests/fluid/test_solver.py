@@ -91,10 +91,10 @@ def test_fuel_conserved_in_closed_box(device, scheme):
 
 
 def test_fuel_exactly_conserved_at_rest(device):
-    """Zero velocity, no burning, no correction: advection leaves the fuel bit for bit."""
+    """Zero velocity, no burning, no correction, no diffusion: advection leaves the fuel bit for bit."""
     n = 8
     g = FluidGrid((n, n, n), 0.01, boundary=CLOSED)
-    p = FluidParams(conserve_fuel=False, buoyancy_thermal=0.0, buoyancy_smoke=0.0)
+    p = FluidParams(conserve_fuel=False, buoyancy_thermal=0.0, buoyancy_smoke=0.0, gas_diffusivity=0.0)
     s = FluidSolver(g, p, gravity=(0.0, 0.0, -9.81), device=device)
     fuel = _fuel_blob(g).astype(np.float32)
     _set(s.fuel, fuel)
@@ -105,7 +105,9 @@ def test_fuel_exactly_conserved_at_rest(device):
 
 def test_combustion_defaults(device):
     """A fuel blob above ignition burns with the default parameters: fuel goes down, the gas
-    peaks in 1200-1900 K, flame and smoke appear, and the expansion drives an outflow (D = S)."""
+    peaks in 1100-1900 K (the default gas diffusion mixes the 8 mm puff with the cold air around it as
+    it burns, so it stays below a flame's 1400-1800 K), flame and smoke appear, and the expansion drives
+    an outflow (D = S)."""
     n = 12
     g = FluidGrid((n, n, n), 0.002, boundary={"y_min": "wall"})  # match-flame scale cells
     s = FluidSolver(g, FluidParams(), gravity=(0.0, -9.81, 0.0), ambient_temperature=T_AMB, device=device)
@@ -122,7 +124,7 @@ def test_combustion_defaults(device):
         flame = max(flame, float(s.flame.numpy().max()))
         src = max(src, float(s.source.numpy().max()))
     assert st["fuel_total"] < 0.6 * m0
-    assert 1200.0 <= peak <= 1900.0
+    assert 1100.0 <= peak <= 1900.0
     assert 0.0 < flame <= 1.0
     assert st["smoke_total"] > 0.0
     assert src > 1.0  # [1/s] the reaction expands the gas
@@ -135,7 +137,7 @@ def test_heat_release_balances_fuel_burnt(device):
     n = 8
     g = FluidGrid((n, n, n), 0.002, boundary=CLOSED)
     p = FluidParams(expansion=0.0, cooling_rate=0.0, buoyancy_thermal=0.0, buoyancy_smoke=0.0,
-                    vorticity_confinement=0.0, smoke_dissipation=0.0, conserve_fuel=False)
+                    vorticity_confinement=0.0, smoke_dissipation=0.0, conserve_fuel=False, gas_diffusivity=0.0)
     s = FluidSolver(g, p, gravity=(0.0, -9.81, 0.0), device=device)
     fuel0 = np.full(g.shape, 0.02, np.float32)
     t0 = np.full(g.shape, 500.0, np.float32)  # below ignition (600 K) ...
