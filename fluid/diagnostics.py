@@ -14,12 +14,15 @@ wp.set_module_options({"enable_backward": False})
 @wp.kernel
 def field_stats(temperature: wp.array3d(dtype=float), fuel: wp.array3d(dtype=float),
                 smoke: wp.array3d(dtype=float), solid: wp.array3d(dtype=float), cell_volume: float,
+                top_axis: int, top_index: int,
                 max_out: wp.array(dtype=float), sums: wp.array(dtype=wp.float64), n: int, blocks: int):
-    """max_out[0] = max gas temperature [K] (0 before: temperatures are > 0); sums[0] = fuel [kg],
-    sums[1] = smoke [kg] (all cells). A reduction (``launch_reduce``)."""
+    """max_out[0] = max gas temperature [K] (0 before: temperatures are > 0), max_out[1] = the same
+    over the layer of cells ``top_index`` along ``top_axis`` (the top layer; top_axis -1: none);
+    sums[0] = fuel [kg], sums[1] = smoke [kg] (all cells). A reduction (``launch_reduce``)."""
     blk, lane = wp.tid()
     gs = grid_stride(blk, lane, blocks)
     tmax = float(0.0)
+    ttop = float(0.0)
     fsum = wp.float64(0.0)
     ssum = wp.float64(0.0)
     for tid in range(gs[0], n, gs[1]):
@@ -29,9 +32,12 @@ def field_stats(temperature: wp.array3d(dtype=float), fuel: wp.array3d(dtype=flo
         k = c[2]
         if solid[i, j, k] <= 0.5:
             tmax = wp.max(tmax, temperature[i, j, k])
+            if top_axis >= 0 and c[top_axis] == top_index:
+                ttop = wp.max(ttop, temperature[i, j, k])
         fsum += wp.float64(fuel[i, j, k] * cell_volume)
         ssum += wp.float64(smoke[i, j, k] * cell_volume)
     block_max(max_out, 0, tmax, lane)
+    block_max(max_out, 1, ttop, lane)
     block_sum(sums, 0, fsum)
     block_sum(sums, 1, ssum)
 

@@ -110,10 +110,15 @@ class FluidParams:
                                      "radiative cooling dT/dt = -4 kappa sigma (T^4 - T_amb^4)/(rho c_p); "
                                      "0 disables it", ge=0.0)
     """Absorption coefficient of the radiative T^4 cooling [1/m]."""
-    gas_diffusivity: float = _f(2.1e-5, "m^2/s", "molecular diffusivity of heat, fuel and smoke in the gas "
+    gas_diffusivity: float = _f(0.0, "m^2/s", "molecular diffusivity of heat, fuel and smoke in the gas "
                                 "at the ambient temperature (air: 2.1e-5; Lewis number 1), rising as "
                                 "(T/T_amb)^gas_diffusivity_exponent; it mixes a laminar flame's fuel with "
-                                "the air and cools its plume (fluid/diffusion.py); 0 disables it", ge=0.0)
+                                "the air and cools its plume (fluid/diffusion.py). 0 (off) by default: "
+                                "on cells much wider than a laminar flame the grid's own mixing and the "
+                                "calibrated burn_rate stand for it (the burner's Heskestad check is "
+                                "calibrated without it, and air's value halves its flame there, as heat "
+                                "reaching the unmixed fuel core ignites it); the match scenes set air's "
+                                "value", ge=0.0)
     """Gas diffusivity at ambient temperature [m^2/s]."""
     gas_diffusivity_exponent: float = _f(1.75, "1", "exponent n of the diffusivity's temperature law "
                                          "D = gas_diffusivity (T/T_amb)^n (air: ~1.75 over 300-2000 K)",

@@ -267,12 +267,16 @@ class FluidSolver:
     def stats(self) -> dict:
         """Frame statistics (host reads): ``max_temperature`` [K] over gas cells,
         ``max_divergence`` [1/s] = max |D - S| over gas cells after the last projection,
-        ``pressure_iterations``, ``pressure_residual``, ``fuel_total`` [kg], ``smoke_total`` [kg]."""
+        ``pressure_iterations``, ``pressure_residual``, ``fuel_total`` [kg], ``smoke_total`` [kg],
+        ``top_max_temperature`` [K]: the hottest gas in the layer of cells at the domain face most
+        against gravity (None without gravity), which shows whether the flame reaches the top."""
         x = self.scratch
         x.stat_max.zero_()
         x.stat_sum.zero_()
+        top_axis, top_index = self._top_layer()
         launch_reduce_over(D.field_stats, self.fuel, [self.temperature, self.fuel, self.density, self.solid,
-                                                      self.grid.cell_volume, x.stat_max, x.stat_sum], self.device)
+                                                      self.grid.cell_volume, top_axis, top_index, x.stat_max,
+                                                      x.stat_sum], self.device)
         mx = x.stat_max.numpy()
         sums = x.stat_sum.numpy()
         ps = self.pressure_solver.stats()
@@ -281,7 +285,17 @@ class FluidSolver:
                 "pressure_iterations": int(ps["iterations"]),
                 "pressure_residual": float(ps["residual"]),
                 "fuel_total": float(sums[0]),
-                "smoke_total": float(sums[1])}
+                "smoke_total": float(sums[1]),
+                "top_max_temperature": float(mx[1]) if top_axis >= 0 else None}
+
+    def _top_layer(self) -> tuple:
+        """(axis, index) of the layer of cells at the domain face most against gravity, (-1, -1)
+        without gravity."""
+        g = np.asarray(self.gravity, dtype=float)
+        if not np.any(g):
+            return -1, -1
+        axis = int(np.argmax(np.abs(g)))
+        return axis, (self.grid.shape[axis] - 1 if g[axis] < 0.0 else 0)
 
     def divergence_error(self) -> wp.array:
         """D - S on the gas cells after the last projection [1/s], shape (nx, ny, nz)."""

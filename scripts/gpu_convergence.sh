@@ -21,7 +21,7 @@ conv() {  # conv NAME SCENE SECONDS [arguments]
 }
 for step in "$@"; do
     case "$step" in
-    match_dt) conv match_dt match_bend "$SDT" --set domain.resolution=24 --substeps 16,32,64,128 ;;
+    match_dt) conv match_dt match_bend "$SDT" --set domain.resolution=30 --substeps 16,32,64,128 ;;
     paper_dt) conv paper_dt paper_crumple "$SDT" --substeps 8,16,32,64 ;;
     match_dx) conv match_dx match_bend "$SDX" --substeps 64 --resolutions 24,32,48,64 ;;
     paper_dx) conv paper_dx paper_crumple "$SDX" --substeps 32 --resolutions 24,32,48 ;;

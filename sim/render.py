@@ -14,9 +14,11 @@ name; frames are paired by simulated time). Each picture shows:
   [kg/m^3] grids resampled by cubic interpolation onto a finer grid (``GAS_SAMPLES`` samples
   across the view) and volume-rendered with trilinear interpolation, so the gas is drawn smooth,
   not as cells. Fire: the colour map ``FIRE_RAMP`` over temperature (black, red, orange, yellow,
-  white over ambient .. ``--tmax``), transparent up to ambient + ``FIRE_CLEAR_RISE`` (250 K); its
+  white over ambient .. ``--tmax``), transparent up to ambient + ``FLAME_CLEAR_RISE`` (700 K) in a
+  run that burns fuel (the cooling plume above a flame does not glow visibly) or ambient +
+  ``FIRE_CLEAR_RISE`` (250 K) in one of hot air alone; its
   opacity per ``GAS_UNIT_LENGTH`` (5 mm) of gas rises to ``FIRE_OPACITY`` (0.5) at ambient +
-  ``FIRE_FULL_RISE`` (1200 K), thin enough that the solid stays visible through a flame (the
+  ``FIRE_FULL_RISE`` (1300 K), thin enough that the solid stays visible through a flame (the
   temperature, not the ``flame`` grid, shapes the fire: the grid's sub-cell flame is too coarse
   to draw). Smoke: grey (``SMOKE_COLOR``), as opaque as soot, 1 - exp(-``SMOKE_EXTINCTION``
   density length), drawn behind the fire. ``--gas fire`` or ``--gas smoke`` draws one of them,
@@ -93,10 +95,15 @@ SOLID_AMBIENT = 0.35
 #: The fire's colour over s = (T - ambient) / (t_max - ambient) in [0, 1], as (s, RGB) stops.
 FIRE_RAMP = ((0.0, (0.0, 0.0, 0.0)), (0.2, (0.60, 0.05, 0.0)), (0.4, (1.0, 0.35, 0.03)),
              (0.6, (1.0, 0.62, 0.12)), (0.8, (1.0, 0.88, 0.45)), (1.0, (1.0, 1.0, 0.92)))
-#: Temperature rise [K] above ambient below which the gas is fully transparent.
+#: Temperature rise [K] above ambient below which the gas is fully transparent, in a run without fuel
+#: (hot air: the plume is what there is to see).
 FIRE_CLEAR_RISE = 250.0
+#: The same in a run that burns fuel: the products above a flame, cooling from ~ 1000 K, do not glow
+#: visibly (soot's visible glow grows as exp(-24000 K / T), 1e-4 times fainter at 1000 K than at
+#: 1600 K), so the drawn fire is the flame, not its plume (``fire_clear_rise``).
+FLAME_CLEAR_RISE = 700.0
 #: Temperature rise [K] above ambient where the fire's opacity stops rising.
-FIRE_FULL_RISE = 1200.0
+FIRE_FULL_RISE = 1300.0
 #: The fire's largest opacity per GAS_UNIT_LENGTH of gas.
 FIRE_OPACITY = 0.5
 #: Length [m] over which the gas's opacities are given (VTK's opacity unit distance).
@@ -631,11 +638,21 @@ def fire_colors(temperature, ambient: float, t_max: float) -> np.ndarray:
     return _ramp(FIRE_RAMP, np.clip(s, 0.0, 1.0))
 
 
-def fire_opacity(temperature, ambient: float) -> np.ndarray:
-    """The fire's opacity per GAS_UNIT_LENGTH at gas temperatures [K]: 0 up to ambient +
-    FIRE_CLEAR_RISE, rising linearly to FIRE_OPACITY at ambient + FIRE_FULL_RISE, and that above."""
+def fire_clear_rise(manifest: dict) -> float:
+    """The temperature rise [K] up to which the fire is transparent for this run: FLAME_CLEAR_RISE
+    when it burns fuel (a frame with fuel in the gas or injected into it), else FIRE_CLEAR_RISE."""
+    for f in manifest.get("frames") or []:
+        fl = (f.get("fluid") or {}) if isinstance(f, dict) else {}
+        if (fl.get("fuel_total") or 0.0) > 0.0 or (fl.get("fuel_injected_total") or 0.0) > 0.0:
+            return FLAME_CLEAR_RISE
+    return FIRE_CLEAR_RISE
+
+
+def fire_opacity(temperature, ambient: float, clear: float = FIRE_CLEAR_RISE) -> np.ndarray:
+    """The fire's opacity per GAS_UNIT_LENGTH at gas temperatures [K]: 0 up to ambient + ``clear``
+    (``fire_clear_rise``), rising linearly to FIRE_OPACITY at ambient + FIRE_FULL_RISE, and that above."""
     T = np.asarray(temperature, dtype=np.float64)
-    return FIRE_OPACITY * np.clip((T - ambient - FIRE_CLEAR_RISE) / (FIRE_FULL_RISE - FIRE_CLEAR_RISE), 0.0, 1.0)
+    return FIRE_OPACITY * np.clip((T - ambient - clear) / (FIRE_FULL_RISE - clear), 0.0, 1.0)
 
 
 def smoke_opacity(density) -> np.ndarray:
@@ -662,7 +679,8 @@ def gas_volume(run_dir: str, manifest: dict, frame: dict, lo, hi, t_max: float =
     T, rho = grids["temperature"], grids.get("density")
     if rho is None:
         rho = np.zeros_like(T)
-    fire = mode in ("both", "fire") and float(fire_opacity(T.max(), ambient)) * 255.0 >= 1.0
+    clear = fire_clear_rise(manifest)
+    fire = mode in ("both", "fire") and float(fire_opacity(T.max(), ambient, clear)) * 255.0 >= 1.0
     smoke = mode in ("both", "smoke") and float(smoke_opacity(rho.max())) * 255.0 >= 1.0
     if not (fire or smoke):
         return None
@@ -695,6 +713,7 @@ def gas_volume(run_dir: str, manifest: dict, frame: dict, lo, hi, t_max: float =
     for k, v in fields.items():
         img.point_data[k] = np.asarray(v, dtype=np.float32).ravel(order="F")
     img.field_data["draw"] = np.array([int(fire), int(smoke)])
+    img.field_data["clear"] = np.array([clear])
     return img
 
 
@@ -722,8 +741,9 @@ def _add_gas(pl, vol, ambient: float, t_max: float) -> None:
                               show_scalar_bar=False, mapper="smart")
         otf, ctf = vtkPiecewiseFunction(), vtkColorTransferFunction()
         top = max(t_max, ambient + FIRE_FULL_RISE)
-        for T in sorted({ambient, ambient + FIRE_CLEAR_RISE, ambient + FIRE_FULL_RISE, top}):
-            otf.AddPoint(T, float(fire_opacity(T, ambient)))
+        clear = float(vol.field_data["clear"][0])
+        for T in sorted({ambient, ambient + clear, ambient + FIRE_FULL_RISE, top}):
+            otf.AddPoint(T, float(fire_opacity(T, ambient, clear)))
         for s_, rgb in FIRE_RAMP:
             ctf.AddRGBPoint(ambient + s_ * (t_max - ambient), *rgb)
         actor.prop.SetScalarOpacity(otf)

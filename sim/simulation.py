@@ -224,6 +224,8 @@ class Simulation:
         frame_end = (self.frame + 1) * self.scene.frame_dt
         for _ in range(n):
             self.substep(dt)
+        wp.synchronize_device(self.device)
+        substeps_wall = _time.perf_counter() - start  # the substeps alone (sim/bench/wholerun.py)
         if self.coupler is not None:  # parts that came apart this frame: light ones leave as gas, heavy ones fall
             self._add_pieces(self.coupler.decompose(self.scene.rigid.min_part_mass, dt))
         self.time = frame_end  # no drift from summing dt
@@ -231,7 +233,8 @@ class Simulation:
         self.substeps_total += n
         wp.synchronize_device(self.device)
         record = {"index": self.frame, "time": self.time, "substeps": n,
-                  "substeps_limited": self.substeps_wanted > n, "wall_s": _time.perf_counter() - start}
+                  "substeps_limited": self.substeps_wanted > n, "wall_s": _time.perf_counter() - start,
+                  "substeps_wall_s": substeps_wall}
         record.update(self.stats())
         return record
 
@@ -266,6 +269,7 @@ class Simulation:
             "pressure_residual": fs.get("pressure_residual"),
             "fuel_total": fs.get("fuel_total"),
             "smoke_total": fs.get("smoke_total"),
+            "top_max_temperature": fs.get("top_max_temperature"),
             "fuel_injected_total": None,
         }
         solids = {}

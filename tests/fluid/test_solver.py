@@ -105,9 +105,7 @@ def test_fuel_exactly_conserved_at_rest(device):
 
 def test_combustion_defaults(device):
     """A fuel blob above ignition burns with the default parameters: fuel goes down, the gas
-    peaks in 1100-1900 K (the default gas diffusion mixes the 8 mm puff with the cold air around it as
-    it burns, so it stays below a flame's 1400-1800 K), flame and smoke appear, and the expansion drives
-    an outflow (D = S)."""
+    peaks in 1200-1900 K, flame and smoke appear, and the expansion drives an outflow (D = S)."""
     n = 12
     g = FluidGrid((n, n, n), 0.002, boundary={"y_min": "wall"})  # match-flame scale cells
     s = FluidSolver(g, FluidParams(), gravity=(0.0, -9.81, 0.0), ambient_temperature=T_AMB, device=device)
@@ -124,7 +122,7 @@ def test_combustion_defaults(device):
         flame = max(flame, float(s.flame.numpy().max()))
         src = max(src, float(s.source.numpy().max()))
     assert st["fuel_total"] < 0.6 * m0
-    assert 1100.0 <= peak <= 1900.0
+    assert 1200.0 <= peak <= 1900.0
     assert 0.0 < flame <= 1.0
     assert st["smoke_total"] > 0.0
     assert src > 1.0  # [1/s] the reaction expands the gas
@@ -237,3 +235,23 @@ def test_vorticity_confinement_feeds_the_swirl(device):
     s.step(0.005)
     np.testing.assert_allclose(s.u.numpy(), 0.3, rtol=1e-5)
     np.testing.assert_allclose(s.v.numpy(), 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("gravity, layer", [((0.0, -9.81, 0.0), (slice(None), -1, slice(None))),
+                                            ((9.81, 0.0, 0.0), (0, slice(None), slice(None))),
+                                            ((0.0, 0.0, -9.81), (slice(None), slice(None), -1))])
+def test_top_max_temperature_reads_the_layer_against_gravity(device, gravity, layer):
+    """``stats()["top_max_temperature"]`` is the hottest gas in the layer of cells at the domain face
+    most against gravity (whichever axis that is), not elsewhere; None without gravity."""
+    g = FluidGrid((6, 7, 8), 0.01)
+    s = FluidSolver(g, FluidParams(), gravity=gravity, ambient_temperature=T_AMB, device=device)
+    t = np.full(g.shape, T_AMB, np.float32)
+    t[3, 3, 3] = 1500.0  # hotter, but inside
+    t[layer] = 700.0
+    t[layer][1, 2] = 900.0
+    _set(s.temperature, t)
+    st = s.stats()
+    assert st["max_temperature"] == pytest.approx(1500.0)
+    assert st["top_max_temperature"] == pytest.approx(900.0)
+    s0 = FluidSolver(g, FluidParams(), gravity=(0.0, 0.0, 0.0), ambient_temperature=T_AMB, device=device)
+    assert s0.stats()["top_max_temperature"] is None

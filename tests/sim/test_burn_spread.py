@@ -7,12 +7,12 @@ import pytest
 from sim.bench.spread import run_sheet, run_variant
 
 SCENE = "scenes/match_bend.toml"
-FAST = ["domain.resolution=16", "time.max_dt=0.002"]  # 3.75 mm cells and make demo's 2 ms step
+FAST = ["domain.resolution=20", "time.max_dt=0.002"]  # 3.75 mm cells and make demo's 2 ms step
 
 
 @pytest.fixture(scope="module")
 def level16():
-    """match_bend, 8 s at fluid resolution 16."""
+    """match_bend, 8 s at fluid resolution 20 (3.75 mm cells)."""
     return run_variant(SCENE, FAST, 8.0)
 
 
@@ -79,7 +79,7 @@ def test_match_no_bend_stays_straight_with_the_same_burn():
 def test_match_curl_curls_over_its_burnt_length_and_keeps_its_anchor():
     """match_curl (lattice anchored at the tail): the burnt part curls (its free end turns past
     90 degrees), the segments the front has not reached stay straight, the anchored tail stays."""
-    r = run_variant("scenes/match_curl.toml", ["domain.resolution=24"], 20.0)
+    r = run_variant("scenes/match_curl.toml", ["domain.resolution=30"], 20.0)
     assert r["free_end_turn"] > 90.0
     assert r["burnt_unturned"] == 0
     turn = np.asarray(r["segment_turn"])
@@ -97,11 +97,11 @@ def test_tilted_matches_order():
 
 @pytest.mark.slow
 def test_front_speed_with_half_the_fluid_cell():
-    """Halving the fluid cell (resolution 24 -> 48, 2.5 mm -> 1.25 mm) changes the front speed by
+    """Halving the fluid cell (resolution 30 -> 60, 2.5 mm -> 1.25 mm) changes the front speed by
     less than 30 % (measured: 1.97 and 1.88 mm/s; not at 3.75 mm cells, coarser than the stick:
     docs/physics.md)."""
-    a = run_variant(SCENE, [], 10.0, resolution=24)["front_speed"]
-    b = run_variant(SCENE, [], 10.0, resolution=48)["front_speed"]
+    a = run_variant(SCENE, [], 10.0, resolution=30)["front_speed"]
+    b = run_variant(SCENE, [], 10.0, resolution=60)["front_speed"]
     assert abs(a - b) < 0.3 * b, (a, b)
 
 

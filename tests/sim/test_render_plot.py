@@ -138,7 +138,7 @@ def make_synthetic_run(root, gravity, stick_axis, frames=2, name="synth", sheet=
 
             c = (np.indices(shape).transpose(1, 2, 3, 0) + 0.5) * dx + np.asarray(origin)
             r2 = ((c - np.asarray(gas_blob)) ** 2).sum(-1)
-            T = 293.15 + 1200.0 * np.exp(-r2 / (2 * 0.008 ** 2))
+            T = 293.15 + 1200.0 * np.exp(-r2 / (2 * 0.012 ** 2))
             vdb = f"vdb/{name}_{k:04d}.vdb"
             write_frame(os.path.join(root, vdb), origin, dx, {"temperature": T, "density": np.zeros(shape),
                                                                "flame": (T > 1000).astype(float)})
@@ -582,3 +582,20 @@ def test_compare_side_by_side(tmp_path, capsys):
     assert cli_main(["render", a, "--compare", missing, "--out", out]) == 2
     err = capsys.readouterr().err
     assert missing in err and len(err.strip().splitlines()) == 1
+
+
+def test_fire_is_the_flame_in_a_burning_run_and_the_hot_air_otherwise():
+    """A run that burns fuel draws its fire from ambient + 700 K (the plume above a flame, cooling from
+    ~ 1000 K, does not glow); a run of hot air alone draws it from ambient + 250 K. Between the two
+    thresholds gas is drawn only in the hot-air run."""
+    from sim.render import FIRE_CLEAR_RISE, FLAME_CLEAR_RISE, fire_clear_rise, fire_opacity
+
+    hot_air = {"frames": [{"fluid": {"fuel_total": 0.0, "fuel_injected_total": None}}]}
+    burning = {"frames": [{"fluid": {"fuel_total": 0.0}}, {"fluid": {"fuel_total": 2e-9, "fuel_injected_total": 0.0}}]}
+    lit = {"frames": [{"fluid": {"fuel_total": 0.0, "fuel_injected_total": 1e-7}}]}
+    assert fire_clear_rise(hot_air) == FIRE_CLEAR_RISE == 250.0
+    assert fire_clear_rise(burning) == fire_clear_rise(lit) == FLAME_CLEAR_RISE == 700.0
+    plume = 293.15 + 600.0  # 900 K: the plume above a match, a few cm up
+    assert fire_opacity(plume, 293.15, fire_clear_rise(hot_air)) > 0.1
+    assert fire_opacity(plume, 293.15, fire_clear_rise(burning)) == 0.0
+    assert fire_opacity(1700.0, 293.15, FLAME_CLEAR_RISE) > 0.4
