@@ -26,6 +26,7 @@ import math
 
 import warp as wp
 
+from fluid.boundary import face_boundary
 from fluid.sampling import axis_unit, cells_along, decode, face_sides
 
 wp.set_module_options({"enable_backward": False})
@@ -86,11 +87,15 @@ def diffuse(t_in: wp.array3d(dtype=float), f_in: wp.array3d(dtype=float), d_in: 
 
 @wp.kernel
 def diffuse_face(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float), temperature: wp.array3d(dtype=float),
-                 comp: int, lam_amb: float, exponent: float, t_amb: float, t_cap: float):
-    """One explicit sweep of the viscous term on velocity component ``comp``: f += lam sum over the
-    six neighbouring faces of (f_q - f), lam = nu(T_face) dt_sweep / dx^2 with ``lam_amb`` its value
-    at ``t_amb`` and T_face the mean of the face's two cells. Faces beyond the array add nothing;
-    the face boundary conditions (walls, solids) are imposed after it (``forces.apply_face_force``)."""
+                 solid: wp.array3d(dtype=float), solid_velocity: wp.array3d(dtype=wp.vec3), wall_lo: int,
+                 wall_hi: int, comp: int, lam_amb: float, exponent: float, t_amb: float, t_cap: float):
+    """One explicit sweep of the viscous term nu(T) lap(u) on velocity component ``comp``: f += lam
+    sum over the six neighbouring faces of (f_q - f), lam = nu(T_face) dt_sweep / dx^2 with
+    ``lam_amb`` its value at ``t_amb`` and T_face the mean of the face's two cells (nu taken at the
+    face, not in divergence form: stable, though not momentum-conserving where nu varies). Faces
+    beyond the array add nothing (free slip along the domain's faces); every sweep ends with the
+    face's boundary condition (``boundary.face_boundary``: walls, faces touching a solid), so that
+    a solid's or a wall's face keeps its value however many sweeps a substep takes."""
     c = decode(wp.tid(), f_in.shape[1], f_in.shape[2])
     n = cells_along(temperature, comp)
     q, qa, ca = face_sides(c, comp, n)
@@ -105,4 +110,4 @@ def diffuse_face(f_in: wp.array3d(dtype=float), f_out: wp.array3d(dtype=float), 
         p = c + e
         if p[0] >= 0 and p[0] < f_in.shape[0] and p[1] >= 0 and p[1] < f_in.shape[1] and p[2] >= 0 and p[2] < f_in.shape[2]:
             acc += f_in[p[0], p[1], p[2]] - f0
-    f_out[c[0], c[1], c[2]] = f0 + lam * acc
+    f_out[c[0], c[1], c[2]] = face_boundary(f0 + lam * acc, solid, solid_velocity, c, comp, wall_lo, wall_hi)

@@ -182,10 +182,13 @@ class FluidSolver:
             for i in range(n):
                 launch(Dif.diffuse, s.temperature, [*bufs[i % 2], *bufs[(i + 1) % 2], x.solid, lam, expo, t_amb, t_cap], d)
             if p.gas_prandtl_number > 0.0:
+                proj = self.projector
                 for c, faces in enumerate(((x.u_adv, s.u), (x.v_adv, s.v), (x.w_adv, s.w))):
                     for i in range(n):
-                        launch(Dif.diffuse_face, faces[0], [faces[i % 2], faces[(i + 1) % 2], x.t_adv, c,
-                                                            p.gas_prandtl_number * lam, expo, t_amb, t_cap], d)
+                        launch(Dif.diffuse_face, faces[0],
+                               [faces[i % 2], faces[(i + 1) % 2], x.t_adv, x.solid, x.solid_velocity,
+                                proj.walls_lo[c], proj.walls_hi[c], c, p.gas_prandtl_number * lam, expo, t_amb,
+                                t_cap], d)
 
         # 4. combustion, cooling, dissipation -> canonical scalar fields and the source S
         rho_cp = p.air_density * p.specific_heat

@@ -83,28 +83,66 @@ def test_heat_diffuses_with_the_fuel_and_smoke(device):
     np.testing.assert_allclose(rise, fuel, atol=2e-4)
 
 
-def test_viscosity_decays_a_shear_mode_at_nu(device):
-    """A shear flow u(y) = U cos(pi (j + 1/2) / ny), divergence-free, at rest otherwise: the viscous
-    term with nu = Pr D decays it by the discrete mode's factor (1 - lam_nu (2 - 2 cos(pi/ny)))^k
-    over k sweeps of lam_nu = Pr D dt/(k dx^2) (away from the open x faces).
+@pytest.mark.parametrize("comp", [0, 1, 2])
+def test_viscosity_decays_a_shear_mode_at_nu(device, comp):
+    """A shear flow along axis ``comp`` varying across the next axis, U cos(pi (j + 1/2) / n),
+    divergence-free, at rest otherwise: the viscous term with nu = Pr D decays it by the discrete
+    mode's factor (1 - lam_nu (2 - 2 cos(pi/n)))^k over k sweeps of lam_nu = Pr D dt/(k dx^2) (away
+    from the open faces across the flow).
 
-    Catches: the viscous term dropped, its sign flipped (the mode would grow), or the Prandtl
-    number or the sweep count lost."""
+    Catches: the viscous term dropped, its sign flipped (the mode would grow), the Prandtl number or
+    the sweep count lost, or a component's faces paired wrongly."""
     n, dx, dt, d = 16, 1.0e-3, 1.0e-3, 1.0e-3
     p = dataclasses.replace(QUIET, gas_diffusivity=d, gas_diffusivity_exponent=0.0, gas_prandtl_number=0.7)
     s = _solver(device, p, n, dx)
+    across = (comp + 1) % 3
     j = np.arange(n)
     mode = 0.01 * np.cos(np.pi * (j + 0.5) / n)
-    u0 = np.broadcast_to(mode[None, :, None], (n + 1, n, n)).astype(np.float32)
-    s.u.assign(np.ascontiguousarray(u0))
+    shape = [n, n, n]
+    shape[comp] += 1
+    view = [1, 1, 1]
+    view[across] = n
+    field = (s.u, s.v, s.w)[comp]
+    field.assign(np.ascontiguousarray(np.broadcast_to(mode.reshape(view), shape).astype(np.float32)))
     s.step(dt)
     k = Dif.sweeps(d, 0.0, T_AMB, p.adiabatic_flame_temperature, dt, dx)
     assert k == 6
     lam = 0.7 * d * (dt / k) / dx ** 2
     factor = (1.0 - lam * (2.0 - 2.0 * math.cos(math.pi / n))) ** k
-    got = s.u.numpy()[n // 2, :, n // 2] / mode
+    idx = [n // 2, n // 2, n // 2]
+    idx[across] = slice(None)
+    got = field.numpy()[tuple(idx)] / mode
     assert np.allclose(got, factor, atol=2e-4), (got, factor)
     assert 1.0 - factor > 0.02  # the decay is measurable
+
+
+def test_viscosity_keeps_wall_and_solid_faces(device):
+    """Faces on a wall and faces touching a solid keep their boundary value through every viscous
+    sweep: a flow along x next to a solid slab and a y_min wall, after one step, is 0 on the wall's
+    normal faces and on the slab's faces, and the flow beside the slab is slowed (no-slip through
+    the viscous term), while without viscosity it is not.
+
+    Catches: the sweeps diffusing the solid's or wall's faces (their values would drift)."""
+    n, dx, dt = 12, 1.0e-3, 1.0e-3
+    out = {}
+    for pr in (0.0, 0.7):
+        p = dataclasses.replace(QUIET, gas_diffusivity=1.0e-3, gas_diffusivity_exponent=0.0, gas_prandtl_number=pr)
+        g = FluidGrid((n, n, n), dx, boundary={"y_min": "wall"})
+        s = FluidSolver(g, p, gravity=(0.0, -9.81, 0.0), ambient_temperature=T_AMB, device=device)
+        solid = np.zeros((n, n, n), np.float32)
+        solid[:, 5:7, :] = 1.0  # a slab across y
+        s.scratch.solid.assign(solid)
+        s.u.fill_(0.01)
+        s.v.fill_(0.0)
+        s.step(dt)
+        out[pr] = (s.u.numpy(), s.v.numpy())
+    u, v = out[0.7]
+    assert np.abs(v[:, 0, :]).max() == 0.0  # the wall's normal faces
+    assert np.abs(u[:, 5:7, :]).max() == 0.0  # faces inside the slab hold the solid's (zero) velocity
+    beside = u[n // 2, 7, n // 2]  # the first gas row above the slab
+    far = u[n // 2, 10, n // 2]
+    assert beside < far - 1e-4  # slowed by the no-slip slab
+    assert out[0.0][0][n // 2, 7, n // 2] == pytest.approx(out[0.0][0][n // 2, 10, n // 2], abs=1e-6)
 
 
 def test_sweeps_keep_the_explicit_bound():
@@ -135,8 +173,33 @@ def test_diffusion_lets_fuel_at_the_ceiling_burn(device):
         s.temperature.assign(t)
         s.fuel.assign(f)
         m0 = float(f.sum())
-        for _ in range(4):
-            s.step(dt)
+        s.step(dt)  # one step: the diffusion must reach this step's combustion
         burnt[d] = 1.0 - float(s.fuel.numpy().sum()) / m0
     assert burnt[0.0] < 1e-6
-    assert burnt[2.1e-5] > 0.01
+    assert burnt[2.1e-5] > 0.05
+
+
+def test_fuel_mass_kept_across_a_temperature_gradient(device):
+    """With D varying along a temperature gradient (293 K to 580 K, below ignition) and solid cells in
+    the gas, the fuel's total is unchanged to float32 round-off: each face's coefficient is one value
+    for both its cells (D at the mean of their temperatures) and no flux enters a solid.
+
+    Catches: D taken per cell instead of per face (the fluxes would not cancel), or flux into solids."""
+    n, dx, dt = 16, 1.0e-3, 4.0e-3
+    s = _solver(device, dataclasses.replace(QUIET, gas_diffusivity=4.0e-5), n, dx)
+    x = np.arange(n)
+    t = np.broadcast_to((T_AMB + 18.0 * x)[:, None, None], (n, n, n)).astype(np.float32)
+    s.temperature.assign(np.ascontiguousarray(t))
+    blob, _ = _blob(n, dx, 2.0e-3)
+    solid = np.zeros((n, n, n), np.float32)
+    solid[4:6, 4:12, 4:12] = 1.0
+    fuel = (blob * (solid < 0.5)).astype(np.float32)
+    s.fuel.assign(fuel)
+    s.scratch.solid.assign(solid)
+    m0 = float(fuel.astype(np.float64).sum())
+    for _ in range(4):
+        s.step(dt)
+    f = s.fuel.numpy().astype(np.float64)
+    assert f[solid > 0.5].max() == 0.0
+    assert float(f.sum()) == pytest.approx(m0, rel=2e-6)
+    assert np.abs(f - fuel).max() > 1e-3  # it did diffuse
