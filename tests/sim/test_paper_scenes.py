@@ -1,6 +1,6 @@
 """The paper's burning sheet, end to end (Melek & Keyser, section 5, fig. 8 and 9).
 
-At low resolution (a 16-cell fluid grid, 1.8 s of burning): paper_crumple leaves its plane by a
+At low resolution (5.7 mm fluid cells, 1.8 s of burning): paper_crumple leaves its plane by a
 clear margin, toward its hotter upper side, while it loses mass monotonically with closed fuel
 books; paper_no_crumple burns the same way with a flat lattice; the largest lattice edge stretch
 stays within a bound with the spring relaxation and exceeds it without (paper_no_relax), at the
@@ -20,9 +20,9 @@ from sim.scene import load_scene, to_dict
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES = os.path.join(ROOT, "scenes")
 PAPER = ("paper_crumple", "paper_no_crumple", "paper_no_relax")
-# a quick version of the scenes: 5.6 mm fluid cells, at most 4 substeps, 1.8 s of burning (the
+# a quick version of the scenes: 5.7 mm fluid cells, at most 4 substeps, 1.8 s of burning (the
 # sheet's own grid is unchanged: 0.5 mm cells, 2 through its 1 mm thickness)
-QUICK = ["domain.resolution=16", "time.max_substeps=4", "time.frames=54", "output.every=18"]
+QUICK = ["domain.resolution=21", "time.max_substeps=4", "time.frames=54", "output.every=18"]
 
 #: Bound of the largest lattice edge stretch |l|/l0 - 1 with the scenes' spring relaxation (16
 #: Jacobi iterations, max_stretch 0.1): docs/ffd.md measures 0.34 for the worst case the FFD
