@@ -5,7 +5,7 @@ inside a substep.
 from __future__ import annotations
 
 import warp as wp
-from fluid.sampling import decode
+from fluid.sampling import component, decode
 from fluid.reduce import block_max, block_sum, grid_stride
 
 wp.set_module_options({"enable_backward": False})
@@ -32,7 +32,7 @@ def field_stats(temperature: wp.array3d(dtype=float), fuel: wp.array3d(dtype=flo
         k = c[2]
         if solid[i, j, k] <= 0.5:
             tmax = wp.max(tmax, temperature[i, j, k])
-            if top_axis >= 0 and c[top_axis] == top_index:
+            if top_axis >= 0 and component(c, top_axis) == top_index:  # by selects: no local-memory vector on CUDA
                 ttop = wp.max(ttop, temperature[i, j, k])
         fsum += wp.float64(fuel[i, j, k] * cell_volume)
         ssum += wp.float64(smoke[i, j, k] * cell_volume)

@@ -10,9 +10,10 @@ Each variant is the scene run for ``--seconds`` at one fluid resolution and one 
 stick: the held pose turned by the tilt [deg] about the horizontal axis across the stick, so that a
 negative tilt points the head down and a positive one up (gravity stays the scene's vector; the
 domain is made ``TILT_HEIGHT`` times taller and centred on the stick's tilted span so the flame
-fits, at the level scene's cell size: its resolution is raised with its longest edge). Per frame it records the stick's ``burn_front`` [m] (run.json's statistic: the distance from
-the head end of the farthest pyrolysing cell), ``charred_length`` [m], mass [kg], bend angle [deg]
-and tip rise [m]; at the end the lattice's segment axes.
+fits, at the level scene's cell size: its resolution is raised with its longest edge). Per frame it
+records the stick's ``burn_front`` [m] (run.json's statistic: the distance from the head end of the
+farthest pyrolysing cell), ``charred_length`` [m], mass [kg], bend angle [deg] and tip rise [m]; at
+the end the lattice's segment axes.
 
 Reported per variant:
 

@@ -125,3 +125,20 @@ def test_paper_front_spreads_from_the_corner():
     assert 2.0e-3 <= r["front_speed"] <= 8.0e-3, r["front_speed"]
     assert r["min_window_speed"] > 1.0e-3
     assert r["out_of_plane"][-1] > 0.005
+
+
+def test_tilted_variants_keep_the_level_scenes_cells():
+    """A tilted variant's taller domain keeps the level scene's fluid cell (the resolution counts
+    cells along the longest edge, so it must rise with it), and the stick still fits inside."""
+    from sim import load_scene
+    from sim.bench.spread import _tilt_overrides
+
+    level = load_scene(SCENE, FAST)
+    for tilt in (-30.0, 30.0):
+        tilted = load_scene(SCENE, FAST + _tilt_overrides(level, "match", tilt))
+        assert tilted.domain.cell_size() == pytest.approx(level.domain.cell_size(), rel=1e-9)
+        assert max(tilted.domain.size) > max(level.domain.size)
+        lo = tilted.domain.origin[1]
+        hi = lo + tilted.domain.size[1]
+        head = 0.045 * np.sin(np.radians(tilt))
+        assert lo < min(0.0, head) and hi > max(0.0, head)
