@@ -366,7 +366,8 @@ class Coupler:
                   [*grid, body.phi, 2.0 * float(body.dx), self.gas_offset,
                    *self._forward_args(cs), cs.pose_R, cs.pose_v,
                    self._f_origin, self._f_dx, nx, ny, nz, f.temperature, f.flame, f.u, f.v, f.w,
-                   body.gas_temperature, body.gas_flame, body.gas_velocity, self._up, body.surface_up],
+                   body.gas_temperature, body.gas_flame, body.gas_velocity, self._up, body.surface_up,
+                   body.gas_up],
                   device=self.device)
 
     def _inject_and_deform(self, cs, dt: float) -> None:

@@ -259,13 +259,14 @@ def sample_gas_temperature(
     flame: wp.array3d(dtype=float), u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float), gas_temperature: wp.array3d(dtype=float), gas_flame: wp.array3d(dtype=float),
     gas_velocity: wp.array3d(dtype=wp.vec3), up: wp.vec3, surface_up: wp.array3d(dtype=float),
+    gas_up: wp.array3d(dtype=wp.vec3),
 ):
     """Step 3: the gas temperature [K], flame intensity [0..1] and velocity [m/s] next to each local
     cell inside the solid or within ``near`` [m] of its surface, sampled in the world at the
     forward-mapped position of the cell's nearest surface point pushed ``offset`` [m] outward; the
-    velocity turned into the solid's local frame by the inverse of the rigid pose's rotation; and the
+    velocity turned into the solid's local frame by the inverse of the rigid pose's rotation; the
     cosine between the surface's outward normal there, in the world, and ``up`` (a unit vector
-    against gravity, or zero)."""
+    against gravity, or zero); and ``up`` turned into the solid's local frame the same way."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
     # neighbouring addresses (coalesced on CUDA)
@@ -283,6 +284,7 @@ def sample_gas_temperature(
     gas_temperature[i, j, k] = sample_cell_centred(temperature, f_origin, f_dx, nx, ny, nz, x)
     gas_flame[i, j, k] = sample_cell_centred(flame, f_origin, f_dx, nx, ny, nz, x)
     gas_velocity[i, j, k] = wp.transpose(pose_R[0]) * sample_velocity(u, v, w, (x - f_origin) / f_dx)
+    gas_up[i, j, k] = wp.transpose(pose_R[0]) * up
 
 
 @wp.kernel

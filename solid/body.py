@@ -127,6 +127,7 @@ class SolidBody:
     gas_flame = _state_array("gas_flame")
     gas_velocity = _state_array("gas_velocity")
     surface_up = _state_array("surface_up")
+    gas_up = _state_array("gas_up")
 
     def __init__(self, shape: ShapeSpec, material: SolidMaterial, cell_size: float,
                  ambient_temperature: float = 293.15, device="cpu", padding_cells: int = 3,
@@ -181,7 +182,9 @@ class SolidBody:
         self._max_speed = max(max(m.max_regression_speed, m.max_surface_speed) for m in mats)
         self._surface_speed = max(m.max_surface_speed for m in mats)
         self._flame_on = any(m.flame_heat_transfer_coefficient > 0.0 for m in mats)
-        self._flame_reach = max(m.flame_attachment_length for m in mats)
+        # the jump flooding must see as far as a concurrent flow can lay the flame
+        self._flame_reach = max(max(m.flame_attachment_length, m.flame_concurrent_reach)
+                                if m.flame_attachment_length > 0.0 else 0.0 for m in mats)
 
     @property
     def reinit_gates(self) -> list:
@@ -258,7 +261,7 @@ class SolidBody:
             thermal.pyrolysis_rates(st.temperature, st.phi, st.surface_area, st.char, st.material_id, self._materials,
                                     self.dx, st.pyrolysis_rate, sc.front_area, sc.speed, sc.any_burning, dev)
             if self._flame_on:
-                flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.surface_up,
+                flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.gas_up, st.surface_up,
                                   st.surface_area,
                                   st.material_id,
                                   self._materials, o, self.dx, self._flame_reach, sc.seed_a, sc.seed_b,

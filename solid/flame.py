@@ -5,12 +5,26 @@ attachment)``, where the gas flame is the fluid's flame intensity next to it (``
 coupling input) and the attachment ``clamp(1 - d / flame_attachment_length, 0, 1)`` falls with the
 distance d [m] from the nearest *anchor*: a cell that pyrolyses at or above its ignition
 temperature with a gas flame of at least ``ANCHOR`` next to it (a burning zone the fluid's flame
-stands on). A gas flow toward the anchor at u [m/s] (the cell's ``gas_velocity``, an opposed flow)
-shortens the attachment length L to ``L / (1 + u L / flame_gas_diffusivity)``: de Ris's heated
-length of opposed-flow flame spread, alpha / u, joined to L where the flow stops; a flow along the
-spread (concurrent) leaves L as it is, its flame lies over the surface as the gas flame. This is
-what makes a match spread slower with its head up (the front descends against the buoyant flow)
-than level. A surface facing down keeps ``flame_underside_share`` of the attachment (its cosine with
+stands on). The flow along the spread direction s (the unit vector from the anchor to the cell, in
+the solid's local frame) at that cell is
+
+    u = flame_buoyant_speed (up . s) + min(v . s, 0)
+
+the sub-grid flame's own buoyant flow up along the surface (``gas_up``, up in the local frame) and
+the part of the resolved gas velocity v (``gas_velocity``, sampled one fluid cell off the surface)
+that flows toward the anchor. Where u < 0 (an opposed flow) it shortens the attachment length L
+to ``L / (1 + |u| L / flame_gas_diffusivity)``: de Ris's heated length of opposed-flow flame spread,
+alpha / |u|, joined to L where the flow stops. Where u > 0 (concurrent) it lengthens it to
+``min(L (1 + u L / alpha), flame_concurrent_reach)``: the flame's leading edge is carried
+downstream over the time L^2 / alpha that heat takes to diffuse across a layer of its thickness,
+the same Peclet number u L / alpha as the opposed case, bounded by the length a small flame can
+lie along a surface (0, the default, or any value at most L turns the lengthening off). The
+resolved flow's concurrent part is left out: one fluid cell off a 2 mm stick lies in the plume
+above the flame, not in its stand-off, and its drift along the stick does not say how the
+sub-grid flame lies (counted, it sped the level match's front at 3.75 mm cells from 3.3 to 5.0 mm/s
+as the resolved plume drifted toward the tail; docs/physics.md). This is what makes a match spread
+slower with its head up (the front descends against the buoyant flow) than level, and faster with
+its head down (the front climbs inside the flow its own flame drives). A surface facing down keeps ``flame_underside_share`` of the attachment (its cosine with
 up, ``surface_up``, from the coupling): the buoyant flow lays the flame over the upper side.
 ``thermal.conduct`` applies ``F h_f (T_f - T)``.
 
@@ -78,12 +92,14 @@ def jump(src: wp.array3d[wp.vec3], dst: wp.array3d[wp.vec3], origin: wp.vec3, dx
 
 @wp.kernel
 def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity: wp.array3d[wp.vec3],
-          surface_up: wp.array3d[float], area: wp.array3d[float], material_id: wp.array3d[wp.int32],
+          gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float], material_id: wp.array3d[wp.int32],
           materials: wp.array[MaterialParams],
           origin: wp.vec3, dx: float, use_seed: int, out: wp.array3d[float]):
     """The flame's cover of each surface cell: max(gas flame, clamp(1 - d / L, 0, 1)), where the
-    reach L = flame_reach / (1 + u flame_reach / alpha) shrinks with the gas speed u toward the
-    nearest anchor (an opposed flow; 0 for a flow along the spread), the attachment scaled by
+    reach L = flame_reach / (1 + |u| flame_reach / alpha) shrinks with a flow u < 0 toward the
+    nearest anchor (opposed) and L = min(flame_reach (1 + u flame_reach / alpha), flame_concurrent)
+    grows with a flow u > 0 away from it (concurrent), u = flame_buoyant (up . s) + min(v . s, 0)
+    along the spread direction s (the module docstring), the attachment scaled by
     1 - (1 - flame_under) max(0, -c) for a surface facing down (c the cosine of its normal with up); 0 off
     the surface."""
     i, j, k = wp.tid()
@@ -98,8 +114,14 @@ def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity:
                 r = cell_center(origin, dx, i, j, k) - q
                 d = wp.length(r)
                 if d > 0.0 and m.flame_alpha > 0.0:
-                    opposed = wp.max(-wp.dot(gas_velocity[i, j, k], r) / d, 0.0)
-                    reach = reach / (1.0 + opposed * reach / m.flame_alpha)
+                    # the flow along the spread (positive: away from the anchor): the sub-grid flame's own
+                    # buoyant flow, and the resolved flow's part toward the anchor (opposed)
+                    along = (m.flame_buoyant * wp.dot(gas_up[i, j, k], r)
+                             + wp.min(wp.dot(gas_velocity[i, j, k], r), 0.0)) / d
+                    if along < 0.0:
+                        reach = reach / (1.0 - along * reach / m.flame_alpha)
+                    else:
+                        reach = wp.min(reach * (1.0 + along * reach / m.flame_alpha), m.flame_concurrent)
                 side = 1.0 - (1.0 - m.flame_under) * wp.max(-surface_up[i, j, k], 0.0)
                 f = wp.max(f, side * wp.clamp(1.0 - d / reach, 0.0, 1.0))
     out[i, j, k] = f
@@ -119,7 +141,7 @@ def jump_steps(reach: float, dx: float) -> list[int]:
     return steps + [1]
 
 
-def flame_cover(temperature, rate, gas_flame, gas_velocity, surface_up, area, material_id, materials, origin,
+def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials, origin,
                 dx: float, reach: float, seed_a, seed_b, out, device) -> None:
     """The sub-grid flame's cover [0..1] of every surface cell into ``out`` (see the module
     docstring); ``reach`` [m] is the largest attachment length of the body's materials, ``seed_a`` and
@@ -134,5 +156,5 @@ def flame_cover(temperature, rate, gas_flame, gas_velocity, surface_up, area, ma
         for st in steps:
             wp.launch(jump, temperature.shape, [src, dst, origin, dx, int(st), nx, ny, nz], device=device)
             src, dst = dst, src
-    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, surface_up, area, material_id, materials,
+    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials,
                                          origin, dx, int(bool(steps)), out], device=device)

@@ -204,6 +204,20 @@ class SolidMaterial:
                                       "L / (1 + u L / alpha), the heated length alpha / u of opposed-flow flame "
                                       "spread; 0: the reach does not depend on the flow", ge=0.0)
     """Gas diffusivity that sets how an opposed flow shortens the flame's reach [m^2/s]."""
+    flame_buoyant_speed: float = _f(0.0, "m/s", "speed of the sub-grid flame's own buoyant flow, up along the "
+                                    "surface (a small laminar flame: ~ sqrt(g L_f (T_f - T_a) / T_a) ~ 0.2-0.6); "
+                                    "its part along the spread, u_b (up . s) for a spread direction s, lengthens "
+                                    "the attachment where the spread climbs (up to flame_concurrent_reach) and "
+                                    "shortens it where it descends; 0: no such flow", ge=0.0)
+    """Speed of the sub-grid flame's buoyant flow along the surface [m/s] (0: off)."""
+    flame_concurrent_reach: float = _f(0.0, "m", "longest reach of the sub-grid flame that a flow along the "
+                                       "spread (concurrent: away from the burning zone at u) can lay over the "
+                                       "surface: it lengthens the attachment length L to "
+                                       "min(L (1 + u L / alpha), this), the flame's leading edge carried "
+                                       "downstream over the time L^2 / alpha heat takes to cross it (a small "
+                                       "laminar flame's length along a surface: ~ 5-20 mm); 0 or at most L: "
+                                       "no lengthening", ge=0.0)
+    """Longest flame reach a concurrent flow can give [m] (0: off)."""
     flame_underside_share: float = _f(1.0, "", "share of the sub-grid flame's attachment that a surface facing "
                                       "straight down receives (the buoyant flow lifts a flame off the underside "
                                       "of a burning surface and lays it over the upper side): a surface whose "

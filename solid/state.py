@@ -65,6 +65,10 @@ class SolidState:
     """Coupling input: the cosine [-1..1] between each near-surface cell's outward normal in the world
     (carried through the FFD and the pose) and up (against gravity); 0 where the coupling sets none
     (no gravity, or an uncoupled body); float32 (nx, ny, nz)."""
+    gas_up: wp.array = None
+    """Coupling input: the unit vector against gravity in the solid's local frame at each near-surface
+    cell (the rigid pose's rotation undone, as for ``gas_velocity``; the FFD's is not); zero where the
+    coupling sets none (no gravity, or an uncoupled body); vec3 (nx, ny, nz)."""
     regressed_since_reinit: float = 0.0
     """Host-side bound of the surface's motion since the last reinitialisation [m] (the fastest
     possible regression times the time stepped); a reinitialisation is due when it reaches dx."""
@@ -84,7 +88,7 @@ class SolidState:
                    exposure=wp.ones(shape, **f32), material_id=wp.zeros(shape, dtype=wp.int32, device=device),
                    char=wp.zeros(shape, **f32), gas_flame=wp.zeros(shape, **f32),
                    gas_velocity=wp.zeros(shape, dtype=wp.vec3, device=device),
-                   surface_up=wp.zeros(shape, **f32))
+                   surface_up=wp.zeros(shape, **f32), gas_up=wp.zeros(shape, dtype=wp.vec3, device=device))
 
 
 @dataclass(eq=False)

@@ -42,7 +42,9 @@ class MaterialParams:
     char_oxidation_rate [kg/(m^2 s)], surface_speed (the charred surface's regression speed:
     ``SolidMaterial.max_surface_speed``) [m/s], flame_h (the sub-grid flame's heat transfer
     coefficient) [W/(m^2 K)], flame_temperature [K], flame_reach (its attachment length) [m] and flame_alpha (the gas
-    diffusivity that sets how an opposed flow shortens it) [m^2/s], flame_under (the attachment's share on
+    diffusivity that sets how an opposed flow shortens it) [m^2/s], flame_concurrent (the longest reach a
+    concurrent flow lengthens it to, at least flame_reach) [m], flame_buoyant (the sub-grid flame's buoyant
+    flow speed) [m/s], flame_under (the attachment's share on
     a surface facing down) [0..1]."""
 
     density: float
@@ -70,6 +72,8 @@ class MaterialParams:
     flame_temperature: float
     flame_reach: float
     flame_alpha: float
+    flame_concurrent: float
+    flame_buoyant: float
     flame_under: float
 
 
@@ -102,6 +106,8 @@ def material_params(m: SolidMaterial) -> MaterialParams:
     s.flame_temperature = m.flame_temperature
     s.flame_reach = m.flame_attachment_length
     s.flame_alpha = m.flame_gas_diffusivity
+    s.flame_concurrent = max(m.flame_concurrent_reach, m.flame_attachment_length)
+    s.flame_buoyant = m.flame_buoyant_speed
     s.flame_under = m.flame_underside_share
     return s
 

@@ -389,7 +389,8 @@ class SheetDeformer:
                        lim.min_edge_ratio, self._bad_cell], device=self.device)
             wp.launch(K.sheet_revert_cells, lat.cell_count,
                       [self._bad_cell, lim.state_old["amount"], self.amount, nx, ny, lat.cell_count,
-                       lat.normal_axis, float(p.falloff_cells) + 0.5, lim.limited], device=self.device)
+                       lat.normal_axis, float(p.falloff_cells) + 0.5, int(p.fold_side == "edge"), lim.limited],
+                      device=self.device)
             self.rebuild()
         lim.apply()
 
@@ -402,7 +403,8 @@ class SheetDeformer:
         wp.launch(K.sheet_displace, lat.vertex_count,
                   [lat.rest, self.amount, nx, ny, lat.cell_count, lat.normal_axis,
                    wp.vec3(*lat.lo.tolist()), wp.vec3(*lat.cell_size.tolist()),
-                   float(p.fold_gain), float(p.pull_gain), float(p.falloff_cells), lat.deformed],
+                   float(p.fold_gain), float(p.pull_gain), float(p.falloff_cells), int(p.fold_side == "edge"),
+                   lat.deformed],
                   device=self.device)
         self.springs.iterate(lat.deformed, it, True, p.max_stretch, limiter=self.limiter)
         self.limiter.relax(max(0, LIMIT_ITERATIONS - it))

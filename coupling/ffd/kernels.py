@@ -318,12 +318,15 @@ def sheet_plane_axes(normal_axis: int):
 def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float), nx: int,
                    ny: int, cell_count: int, normal_axis: int, lat_lo: wp.vec3,
                    lat_cell: wp.vec3, fold_gain: float, pull_gain: float, falloff_cells: float,
-                   deformed: wp.array(dtype=wp.vec3)):
+                   edge_side: int, deformed: wp.array(dtype=wp.vec3)):
     """V'_j = V_j + sum_i D_i dist_u(i,j) (D1_ij n + D2_ij (-v)) (eq. 4-6), from the rest lattice.
 
     Cell i's fold axis u is the lattice axis p0 when its in-plane parity is even, else p1 (the
     strip along u rotates about the cell, like the stick); v is the other in-plane axis.
-    dist_u = |(V_j - c_i).u| [m]; t = (pi/2) |(V_j - c_i).v| / R with R = falloff_cells cells;
+    dist_u = |(V_j - c_i).u| [m] (``edge_side`` 0); with ``edge_side`` 1 only the part of the strip
+    toward the sheet's nearer edge along u moves, dist_u = max(0, (V_j - c_i).u s_i) with s_i = -1
+    when the cell lies nearer the lower edge, +1 the upper, and half of |(V_j - c_i).u| on both
+    sides for a cell midway; t = (pi/2) |(V_j - c_i).v| / R with R = falloff_cells cells;
     D1 = fold_gain cos(t) moves along the sheet normal n toward the contracting face;
     D2 = pull_gain t cos(t) pulls in-plane toward the axis (never past it). Both vanish for t >=
     pi/2.
@@ -332,6 +335,7 @@ def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float),
     x = rest[vid]
     p0, p1 = sheet_plane_axes(normal_axis)
     n_hat = axis_unit(normal_axis)
+    dims = wp.vec3(float(nx), float(ny), float(cell_count / (nx * ny)))
     disp = wp.vec3(0.0)
     for c in range(cell_count):
         d = amount[c]
@@ -350,6 +354,16 @@ def sheet_displace(rest: wp.array(dtype=wp.vec3), amount: wp.array(dtype=float),
             u = p1
             va = p0
         du = wp.abs(x[u] - centre[u])
+        if edge_side != 0:
+            below = centre[u] - lat_lo[u]  # distance to the lower edge along u [m]
+            above = lat_lo[u] + dims[u] * lat_cell[u] - centre[u]
+            off = x[u] - centre[u]
+            if below < above - 1.0e-6 * lat_cell[u]:
+                du = wp.max(-off, 0.0)
+            elif above < below - 1.0e-6 * lat_cell[u]:
+                du = wp.max(off, 0.0)
+            else:
+                du = 0.5 * du
         dv = x[va] - centre[va]
         radius = falloff_cells * lat_cell[va]
         t = 0.5 * wp.pi * wp.abs(dv) / radius
@@ -711,24 +725,38 @@ def mark_bad_cells(tet_v: wp.array2d(dtype=wp.int32), rest: wp.array(dtype=wp.ve
 @wp.kernel
 def sheet_revert_cells(bad_cell: wp.array(dtype=wp.int32), old: wp.array(dtype=float),
                        amount: wp.array(dtype=float), nx: int, ny: int, cell_count: int,
-                       normal_axis: int, reach_cells: float, limited: wp.array(dtype=wp.int32)):
+                       normal_axis: int, reach_cells: float, edge_side: int,
+                       limited: wp.array(dtype=wp.int32)):
     """Undo this update's fold increment of every sheet cell whose fold moves a vertex of a cell
     marked in ``bad_cell``: cell i's strip (``sheet_displace``) moves the vertices less than
     falloff_cells from its centre across its fold axis, so it reaches cell b when their centres lie
-    less than ``reach_cells`` (falloff_cells + 1/2) apart along i's in-plane axis v. Each undone
-    cell adds its 8 vertices to ``limited``."""
+    less than ``reach_cells`` (falloff_cells + 1/2) apart along i's in-plane axis v (and, with
+    ``edge_side``, when b is i or lies on the side of i that its fold moves). Each undone cell adds
+    its 8 vertices to ``limited``."""
     i = wp.tid()
     if amount[i] == old[i]:
         return
     p0, p1 = sheet_plane_axes(normal_axis)
     idx = wp.vec3i(i % nx, (i / nx) % ny, i / (nx * ny))
     va = p1
+    u = p0
     if (idx[p0] + idx[p1]) % 2 == 1:
         va = p0
+        u = p1
+    dims = wp.vec3i(nx, ny, cell_count / (nx * ny))
+    # the side of the strip that moves: -1 below the cell along u, +1 above, 0 both
+    side = int(0)
+    if edge_side != 0:
+        twice = 2 * idx[u] + 1 - dims[u]  # twice the cell centre's offset from the sheet's middle
+        if twice < 0:
+            side = -1
+        elif twice > 0:
+            side = 1
     for b in range(cell_count):
         if bad_cell[b] != 0:
             bidx = wp.vec3i(b % nx, (b / nx) % ny, b / (nx * ny))
-            if wp.abs(float(bidx[va] - idx[va])) < reach_cells:
+            ahead = bidx[u] - idx[u]
+            if wp.abs(float(bidx[va] - idx[va])) < reach_cells and ahead * side >= 0:
                 amount[i] = old[i]
                 wp.atomic_add(limited, 0, 8)
                 return

@@ -11,6 +11,7 @@ import math
 
 LATTICE_KINDS = ("auto", "stick", "sheet", "box")
 ANCHORS = ("none", "tail", "head")
+FOLD_SIDES = ("both", "edge")
 
 
 @dataclasses.dataclass
@@ -85,6 +86,15 @@ class FFDParams:
         default=1.5, metadata={"unit": "cells", "gt": 0.0,
                                "doc": "Sheet fall-off radius R in lattice cells: dist_v is scaled "
                                       "by pi/(2R), so the cosine of eq. 5 reaches 0 at R."})
+    fold_side: str = dataclasses.field(
+        default="both", metadata={"unit": "", "choices": list(FOLD_SIDES),
+                                  "doc": "Which part of a sheet cell's strip its fold moves: both "
+                                         "(eq. 4 as the paper writes it: dist_u on either side, "
+                                         "both ends of the strip rise) or edge (only the part "
+                                         "between the cell and the sheet's nearer edge along the "
+                                         "fold axis, by the distance past the cell: the larger "
+                                         "part stays, the burnt margin curls, and the curl grows "
+                                         "with the burnt width; docs/ffd.md)."})
     relax_iterations: int = dataclasses.field(
         default=16, metadata={"unit": "", "ge": 0,
                               "doc": "Sheet spring relaxation iterations per update (fig. 9)."})

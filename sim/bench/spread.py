@@ -17,7 +17,10 @@ the end the lattice's segment axes.
 
 Reported per variant:
 
-* ``front_speed`` [m/s]: the least-squares slope of burn_front over [``--fit-from``, end];
+* ``front_speed`` [m/s]: the least-squares slope of burn_front over [``--fit-from``, end], ending
+  where the front first reaches ``END_SHARE`` of the stick's length (it cannot advance past the
+  tail, so a fast variant would be fitted over its stop); ``reached_end`` the time of that [s], or
+  None;
 * ``min_window_speed`` [m/s]: the least advance of the front over any ``WINDOW`` s of that span,
   over ``WINDOW`` (a stall shows as ~0);
 * ``free_end_turn`` [deg]: how far the free end's segment has turned from its rest direction in the
@@ -48,6 +51,7 @@ WINDOW = 2.0  # s
 AGE = 2.0  # s
 TURNED_DEG = 1.0  # deg
 TILT_HEIGHT = 1.5  # the tilted variants' domain height over the scene's
+END_SHARE = 0.9  # a stick's front is fitted until it has reached this share of the length
 
 
 def _tilt_overrides(scene, name: str, tilt_deg: float) -> list:
@@ -131,6 +135,20 @@ def _fit(t: np.ndarray, reach: np.ndarray, fit_from: float):
     return speed, win
 
 
+def front_fit(t: np.ndarray, front: np.ndarray, length: float, fit_from: float):
+    """(front_speed [m/s], min_window_speed [m/s], reached_end [s] or None, reach [m] per frame) of a
+    stick's burn_front series ``front`` [m] (NaN where nothing pyrolyses) at times ``t`` [s]: the
+    least-squares slope over [fit_from, the first frame the front has reached END_SHARE of
+    ``length``] and the slowest WINDOW of the front's reach so far over the same span."""
+    # the front's reach so far (a statistic of the current pyrolysis; a gap in it is not a retreat)
+    reach = np.fmax.accumulate(np.nan_to_num(front, nan=0.0))
+    ended = reach >= END_SHARE * length
+    t_end = float(t[np.argmax(ended)]) if ended.any() else None
+    live = t <= (t_end if t_end is not None else np.inf)  # up to the first frame at the end
+    ok = np.isfinite(front) & live
+    return _fit(t[ok], front[ok], fit_from)[0], _fit(t[live], reach[live], fit_from)[1], t_end, reach
+
+
 def run_variant(scene_path: str, overrides, seconds: float, resolution=None, tilt: float = 0.0,
                 fit_from: float = 2.0, device: str = "cpu") -> dict:
     """One run; the record described in the module doc."""
@@ -179,18 +197,15 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
     n = len(cur)
     t = np.asarray(ts)
     f = np.array([np.nan if v is None else v for v in front], dtype=float)
-    # the front's reach so far (a statistic of the current pyrolysis; a gap in it is not a retreat)
-    reach = np.fmax.accumulate(np.nan_to_num(f, nan=0.0))
+    speed, win, t_end, reach = front_fit(t, f, length, fit_from)
     # a segment's centre, measured from the head end; the time the front first passed it
     centre_from_head = length - (np.arange(n) + 0.5) * length / n
     passed = [t[np.argmax(reach >= d)] if np.any(reach >= d) else None for d in centre_from_head]
     old = [i for i, tp in enumerate(passed) if tp is not None and t[-1] - tp >= AGE]
-    speed = _fit(t[np.isfinite(f)], f[np.isfinite(f)], fit_from)[0]
-    win = _fit(t, reach, fit_from)[1]
     return {"resolution": scene.domain.resolution, "dx": sim.grid.dx, "tilt_deg": tilt, "frames": frames,
             "wall_s": wall, "solid": name, "length": length, "time": ts, "burn_front": front,
             "charred_length": charred, "mass": mass, "bend_angle": bend, "tip_rise": rise,
-            "front_speed": speed, "min_window_speed": win, "free_end_turn": free_end_turn,
+            "front_speed": speed, "min_window_speed": win, "reached_end": t_end, "free_end_turn": free_end_turn,
             "segment_turn": turn.tolist(), "deformed_span": float(np.mean(turn > TURNED_DEG)),
             "burnt_unturned": int(sum(1 for i in old if turn[i] <= TURNED_DEG)), "burnt_segments": len(old),
             "max_bend_share": float(joints.max() / total) if total > 0 else None}

@@ -200,3 +200,27 @@ def test_surface_up_is_the_world_normals_cosine_with_up(device, gravity, bend):
         assert end.sum() > 0 and tail.sum() > 0
         assert up[end].mean() > 0.8
         assert np.abs(up[tail]).max() < 0.2
+
+
+@pytest.mark.parametrize("tilt", [0.0, -30.0, 30.0])
+def test_gas_up_is_up_in_the_solids_frame(device, tilt):
+    """The coupling tells every near-surface cell of a match the unit vector against gravity in the
+    match's local frame: (0, 1, 0) for a level match in a -y gravity; held turned by ``tilt`` degrees
+    about +z (positive lifts the head, local +x), up in its frame is (sin tilt, cos tilt, 0), so the
+    sub-grid flame's buoyant flow climbs toward the tail (-x) when the head points down.
+
+    Catches: up left in world coordinates (the tilt ignored), turned the wrong way (head up and down
+    swapped), or not set (zero: no buoyant term)."""
+    pose = {"kind": "held", "held_end": "tail", "rotation": [0.0, 0.0, 1.0, tilt]}
+    sim = Simulation(match_scene(device, ignition={}, solids={"match": {
+        "cell_size": 0.0005,
+        "shape": {"kind": "match", "length": 0.04, "width": 0.002, "head_radius": 0.0015, "head_length": 0.004},
+        "pose": pose, "material": {"heat_transfer_coefficient": 80.0}}}))
+    cs = sim.coupler.solids["match"]
+    sim.coupler.pre_fluid(0.01, 0.0)
+    sim.coupler._sample_heat(cs)
+    body = cs.body
+    near = body.phi.numpy() <= 2.0 * body.dx
+    g = body.gas_up.numpy()[near]
+    a = math.radians(tilt)
+    np.testing.assert_allclose(g, np.broadcast_to([math.sin(a), math.cos(a), 0.0], g.shape), atol=1e-6)

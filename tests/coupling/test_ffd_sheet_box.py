@@ -53,6 +53,48 @@ def test_one_heated_cell_folds_about_its_axis(device):
     assert dz[0, 4] > 0.0 and dz[0, 0] == 0.0
 
 
+def test_edge_fold_moves_only_the_strip_toward_the_nearer_edge(device):
+    """fold_side = "edge": cell (2, 4) (axis x, nearer the x = 0 edge) moves only the vertices of its
+    strip at x below its centre, by D (x_c - x) cos(pi/2 dv / R); the vertices past it along x stay.
+    Cell (5, 3) (nearer x = W) moves those above it. So the curl of a burnt margin grows with its
+    width: two cells folding in a row lift the edge by the sum of their folds times their distances.
+
+    Catches: an edge mode that moves both ends (eq. 4's |dist_u|), the wrong side, or a revert pass
+    that undoes a cell whose strip does not reach the failing tet (tested in test_ffd_validity)."""
+    h = W / 8
+    for ci in (2, 5):
+        lat, faces, d = _sheet(device, relax_iterations=0, falloff_cells=3.0, pull_gain=0.0, fold_side="edge")
+        cj = 4 if ci % 2 == 0 else 3  # even parity: fold axis u = x
+        c = lat.cell_index(ci, cj, 0)
+        _heat(faces, lat, [c])
+        for _ in range(10):
+            d.update(0.1)
+        amount = d.amount.numpy()
+        assert amount[c] > 0.0 and np.count_nonzero(amount) == 1
+        dz = (lat.deformed_numpy() - lat.rest_np)[:, 2].reshape(2, 9, 9)[0]
+        xc = (ci + 0.5) * h
+        for j in range(9):
+            dv = abs(j - (cj + 0.5))
+            for i in range(9):
+                off = i * h - xc
+                du = max(-off, 0.0) if ci < 4 else max(off, 0.0)
+                want = amount[c] * du * math.cos(0.5 * math.pi * dv / 3.0) if dv < 3.0 else 0.0
+                assert abs(dz[j, i] - want) < 1e-6 * W, (ci, i, j, dz[j, i], want)
+        if ci < 4:
+            assert dz[cj, 0] > 0.0 and np.all(dz[:, ci + 1:] == 0.0)
+        else:
+            assert dz[cj, 8] > 0.0 and np.all(dz[:, :ci + 1] == 0.0)
+    # a margin of two cells along the same row (both axis x) curls more than one
+    lifts = []
+    for cells in ([(0, 4)], [(0, 4), (2, 4)]):
+        lat, faces, d = _sheet(device, relax_iterations=0, pull_gain=0.0, fold_side="edge")
+        _heat(faces, lat, [lat.cell_index(i, j, 0) for i, j in cells])
+        for _ in range(10):
+            d.update(0.1)
+        lifts.append(float((lat.deformed_numpy() - lat.rest_np)[:, 2].max()))
+    assert lifts[1] > 2.0 * lifts[0] > 0.0
+
+
 def test_pull_toward_axis(device):
     lat, faces, d = _sheet(device, relax_iterations=0, falloff_cells=3.0)
     c = lat.cell_index(3, 3, 0)

@@ -374,3 +374,37 @@ def test_sheet_held_at_one_cell_keeps_folding_elsewhere(device):
     assert amount[far] > 0.1
     assert amount[held] == pytest.approx(a_held, abs=1e-6)
     assert worst_ratio > MIN_VOLUME_RATIO and worst_edge >= MIN_INNER_EDGE
+
+
+@pytest.mark.parametrize("side", ["both", "edge"])
+def test_sheet_revert_undoes_only_the_cells_whose_strips_reach_a_failing_cell(device, side):
+    """``sheet_revert_cells`` with one failing cell, (1, 3), and three cells that folded this update:
+    (2, 4) and (6, 4) fold about x (even parity) with their strips across rows 3-5, (4, 1) about y
+    far from row 3's strip. Eq. 4's strips run the sheet's whole length, so with "both" (2, 4) and
+    (6, 4) reach the failing cell and are undone; with "edge" (6, 4), nearer the x = W edge, moves
+    only x beyond it and keeps its fold, while (2, 4) moves x = 0 .. 2 cells and is undone. (4, 1)
+    keeps its fold either way.
+
+    Catches: an edge fold whose revert pass still undoes the cells whose moving side does not reach
+    the failing tets (the sheet then freezes at the first bound as before), or one that undoes too
+    few (the failing cell's neighbour on the moving side kept)."""
+    from coupling.ffd import kernels as K
+
+    lat = Lattice((0.0, 0.0, 0.0), (W, W, TH), kind="auto", sheet_dims=(8, 8), device=device)
+    nx, ny, _ = lat.dims
+    bad = np.zeros(lat.cell_count, dtype=np.int32)
+    bad[lat.cell_index(1, 3, 0)] = 1
+    cells = {"near": lat.cell_index(2, 4, 0), "far": lat.cell_index(6, 4, 0), "across": lat.cell_index(4, 1, 0)}
+    old = np.zeros(lat.cell_count, dtype=np.float32)
+    new = old.copy()
+    for c in cells.values():
+        new[c] = 0.1
+    amount = wp.array(new, dtype=float, device=device)
+    limited = wp.zeros(1, dtype=wp.int32, device=device)
+    wp.launch(K.sheet_revert_cells, lat.cell_count,
+              [wp.array(bad, dtype=wp.int32, device=device), wp.array(old, dtype=float, device=device), amount,
+               nx, ny, lat.cell_count, lat.normal_axis, 1.5 + 0.5, int(side == "edge"), limited], device=device)
+    a = amount.numpy()
+    kept = {k: bool(a[c] == np.float32(0.1)) for k, c in cells.items()}
+    assert kept == {"near": False, "far": side == "edge", "across": True}
+    assert int(limited.numpy()[0]) == 8 * (3 - sum(kept.values()))

@@ -142,3 +142,22 @@ def test_tilted_variants_keep_the_level_scenes_cells():
         hi = lo + tilted.domain.size[1]
         head = 0.045 * np.sin(np.radians(tilt))
         assert lo < min(0.0, head) and hi > max(0.0, head)
+
+
+def test_front_fit_stops_where_the_front_reaches_the_tail():
+    """A front that runs at 5 mm/s from 1 s and stops at the 45 mm stick's end at 9.4 s, sampled to
+    12 s: the fit ends where it first reaches 90 % of the length, so it gives 5 mm/s (a fit over the
+    whole span, fitted over the stop too, gives less); without reaching it the fit takes all. The
+    slowest 2 s window is that of the running span (5 mm/s), not the stop's 0."""
+    from sim.bench.spread import END_SHARE, front_fit
+
+    t = np.arange(1, 361) / 30.0
+    f = np.minimum(0.005 * (t - 1.0), 0.042)
+    f[t < 1.0 + 1e-9] = np.nan
+    speed, win, t_end, _ = front_fit(t, f, 0.045, 2.0)
+    assert speed == pytest.approx(0.005, rel=1e-6) and win == pytest.approx(0.005, rel=1e-3)
+    assert t_end == pytest.approx(1.0 + END_SHARE * 0.045 / 0.005, abs=1.0 / 30.0)
+    whole = np.polyfit(t[t >= 2.0], f[t >= 2.0], 1)[0]
+    assert whole < 0.9 * 0.005
+    speed, win, t_end, _ = front_fit(t, f, 0.09, 2.0)  # a longer stick: never near its end
+    assert t_end is None and speed == pytest.approx(whole, rel=1e-9) and win == pytest.approx(0.0, abs=1e-9)

@@ -110,27 +110,36 @@ def test_flame_heat_flux_size(device):
         assert (T[solid] - 300.0).min() > 1.0
 
 
-@pytest.mark.parametrize("reach,wind", [(0.001, 0.0), (0.003, 0.0), (0.003, 0.2), (0.003, -0.2)])
-def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach, wind):
+@pytest.mark.parametrize("reach,wind,ub,upx,conc", [
+    (0.001, 0.0, 0.0, 0.0, 0.0), (0.003, 0.0, 0.0, 0.0, 0.006),  # still gas
+    (0.003, 0.2, 0.0, 0.0, 0.006), (0.003, -0.2, 0.0, 0.0, 0.006),  # resolved flow: opposed, concurrent
+    (0.003, 0.0, 0.4, -0.5, 0.0), (0.003, 0.0, 0.4, -0.5, 0.006), (0.001, 0.0, 0.4, -0.5, 0.006),  # climbing
+    (0.003, 0.0, 0.4, 0.5, 0.006), (0.003, 0.1, 0.4, -0.5, 0.006)])  # descending; climbing against a wind
+def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach, wind, ub, upx, conc):
     """A 10 mm stick burning (800 K, above ignition, gas flame 0.1 >= ANCHOR next to it) over its
     last 2 mm, cold elsewhere and with no gas flame: the flame's cover of each surface cell is
     clamp(1 - d / L, 0, 1), d the distance to the nearest burning cell's centre; 0 beyond L. In
     still gas L is the attachment length; gas flowing along +x at ``wind`` m/s toward the burning
-    part (opposed to the spread) shortens it to L / (1 + u L / alpha) with u = -wind . (x - q) / d,
-    a flow along the spread (-x) leaves it.
+    part (opposed to the spread) shortens it to L / (1 + |u| L / alpha); the sub-grid flame's own
+    buoyant flow ``flame_buoyant_speed`` along up (``gas_up``, told here as the coupling would: up
+    toward -x, the spread's way, is a stick whose head points down) lengthens it where the spread
+    climbs to min(L (1 + u L / alpha), flame_concurrent_reach), u = ub (up . s) + min(wind . s, 0)
+    for the spread direction s = (x - q) / d. A resolved flow along the spread (wind < 0) leaves L.
 
-    Catches: a cover that ignores the burning cells (jump flooding broken), reaches too far or not
-    far enough, needs no gas flame to stand on, or an opposed flow that lengthens the reach (sign)
-    or leaves it."""
+    Catches: a cover that ignores the burning cells (jump flooding broken, or not flooded as far as
+    the concurrent reach), reaches too far or not far enough, needs no gas flame to stand on, an
+    opposed flow that lengthens the reach (sign) or leaves it, a climbing spread that shortens it,
+    leaves it or passes its bound, a resolved concurrent flow that lengthens it."""
     alpha = 2.0e-4
     mat = SolidMaterial(flame_heat_transfer_coefficient=40.0, flame_attachment_length=reach,
-                        flame_gas_diffusivity=alpha)
+                        flame_gas_diffusivity=alpha, flame_concurrent_reach=conc, flame_buoyant_speed=ub)
     b = SolidBody(ShapeSpec(kind="box", size=(0.01, 0.001, 0.001)), mat, DX, device=device)
     x = b.cell_centers()[..., 0]
     hot = x > 0.003
     b.temperature.assign(np.where(hot, 800.0, 293.15).astype(np.float32))
     b.gas_flame.assign(np.where(hot, 0.1, 0.0).astype(np.float32))
     b.gas_velocity.fill_((wind, 0.0, 0.0))
+    b.gas_up.fill_((upx, float(np.sqrt(1.0 - upx * upx)), 0.0))
     assert 0.1 >= ANCHOR
     b.step(1.0e-4)
     cover = b.scratch.flame_cover.numpy()
@@ -146,14 +155,22 @@ def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach,
     near = np.argmin(dist, axis=1)
     d = dist[np.arange(len(pts)), near]
     r = pts - seeds[near]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        opposed = np.where(d > 0, np.maximum(-wind * r[:, 0] / np.where(d > 0, d, 1.0), 0.0), 0.0)
-    L = reach / (1.0 + opposed * reach / alpha)
+    up = np.array([upx, np.sqrt(1.0 - upx * upx), 0.0])
+    s = r / np.where(d > 0, d, 1.0)[:, None]
+    u = np.where(d > 0, ub * (s @ up) + np.minimum(wind * s[:, 0], 0.0), 0.0)
+    L = np.where(u < 0.0, reach / np.maximum(1.0 - u * reach / alpha, 1.0),
+                 np.minimum(reach * (1.0 + u * reach / alpha), max(conc, reach)))
     expect = np.maximum(np.clip(1.0 - d / L, 0.0, 1.0), np.where(hot[surf], 0.1, 0.0))
     np.testing.assert_allclose(cover[surf], expect, atol=1e-5)
-    assert cover[surf & (x < 0.003 - reach - DX)].max() == 0.0
-    if wind > 0.0:  # opposed: the reach is 4 times shorter (u L / alpha = 3)
+    climbs = ub * -upx - max(wind, 0.0) > 0.0  # the spread (-x) climbs against any opposed wind
+    far = max(reach, conc) if climbs else reach
+    assert cover[surf & (x < 0.003 - far - DX)].max() == 0.0
+    if wind > 0.0 and ub == 0.0:  # opposed: the reach is 4 times shorter (u L / alpha = 3)
         assert cover[surf & (x < 0.003 - reach / 3.0)].max() == 0.0
+    if upx > 0.0:  # descending: the flame's buoyant flow opposes it (u L / alpha = 3 along the axis)
+        assert cover[surf & (x < 0.003 - reach / 3.0)].max() == 0.0
+    if climbs and conc > reach:  # concurrent: the flame lies beyond L (at most conc)
+        assert cover[surf & (x < 0.003 - reach - DX)].max() > 0.0
     assert np.count_nonzero(cover[surf & ~hot] > 0.0) > 0
     # no gas flame: nothing to stand on, no cover
     b2 = SolidBody(ShapeSpec(kind="box", size=(0.01, 0.001, 0.001)), mat, DX, device=device)
