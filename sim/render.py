@@ -31,7 +31,8 @@ Colour ranges are fixed (ambient .. ``--tmax``, 1800 K by default), so frames an
 The camera is fixed for the whole run (for a comparison, for both runs) and deterministic:
 
 - its view box is the union, over the rendered frames, of the solids' world bounds (from the mesh
-  files) and of the hot gas (cells hotter than ambient + ``HOT_REGION_RISE`` = 300 K or with
+  files) and of the hot gas the render draws (cells hotter than ambient + the larger of
+  ``HOT_REGION_RISE`` = 300 K and the run's ``fire_clear_rise``, 700 K in a run that burns fuel, or with
   flame above ``HOT_REGION_FLAME`` = 0.05, that part inside the domain), grown by ``VIEW_MARGIN``
   of its largest extent on every side; a run without solids frames its whole domain (and draws
   the domain's outline);
@@ -419,15 +420,18 @@ def _solid_kind(frame: dict, name: str, points) -> str:
 
 
 def hot_gas_box(run_dir: str, manifest: dict, frame: dict):
-    """(lo, hi) [m] of the cells of a frame's gas hotter than ambient + HOT_REGION_RISE or with
-    flame above HOT_REGION_FLAME; None when there are none (or no VDB)."""
+    """(lo, hi) [m] of the cells of a frame's gas hotter than ambient + the larger of HOT_REGION_RISE
+    and the run's ``fire_clear_rise`` (gas the render draws: in a run that burns fuel its flame, not
+    the plume above it, which stays clear) or with flame above HOT_REGION_FLAME; None when there are
+    none (or no VDB)."""
     ambient = ambient_temperature(manifest)
+    rise = max(HOT_REGION_RISE, fire_clear_rise(manifest))
     grids = frame_grids(run_dir, manifest, frame, ("temperature", "flame"))
     if grids is None:
         return None
     hot = np.zeros(tuple(int(n) for n in manifest["grid"]["shape"]), dtype=bool)
     if grids.get("temperature") is not None:
-        hot |= grids["temperature"] > ambient + HOT_REGION_RISE
+        hot |= grids["temperature"] > ambient + rise
     if grids.get("flame") is not None:
         hot |= grids["flame"] > HOT_REGION_FLAME
     if not hot.any():

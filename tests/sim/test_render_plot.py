@@ -599,3 +599,32 @@ def test_fire_is_the_flame_in_a_burning_run_and_the_hot_air_otherwise():
     assert fire_opacity(plume, 293.15, fire_clear_rise(hot_air)) > 0.1
     assert fire_opacity(plume, 293.15, fire_clear_rise(burning)) == 0.0
     assert fire_opacity(1700.0, 293.15, FLAME_CLEAR_RISE) > 0.4
+
+
+def test_view_box_frames_the_gas_the_render_draws(monkeypatch):
+    """The camera's hot-gas box holds what is drawn: in a burning run a flame (1700 K, 2 cells) under a
+    plume column at 900 K (a rise of 607 K, clear there) gives the flame's cells alone; in a hot-air
+    run the same grid gives flame and plume (drawn from a rise of 250 K). A frame with neither has no box.
+
+    Catches: a view box taken at the old fixed 300 K rise (it frames an undrawn plume 4 cm tall)."""
+    import sim.render as R
+
+    shape = (8, 12, 8)
+    T = np.full(shape, 293.15, dtype=np.float32)
+    T[3:5, 1:3, 3:5] = 1700.0  # the flame
+    T[3:5, 3:11, 3:5] = 900.0  # its plume
+    grids = {"temperature": T, "flame": np.zeros(shape, dtype=np.float32)}
+    monkeypatch.setattr(R, "frame_grids", lambda run_dir, manifest, frame, names=(): grids)
+    grid = {"shape": list(shape), "dx": 0.005, "origin": [0.0, 0.0, 0.0]}
+    common = {"grid": grid, "scene": {"domain": {"ambient_temperature": 293.15}}}
+    burning = dict(common, frames=[{"fluid": {"fuel_total": 1e-9}}])
+    hot_air = dict(common, frames=[{"fluid": {"fuel_total": 0.0}}])
+    assert R.ambient_temperature(burning) == pytest.approx(293.15)
+    lo, hi = R.hot_gas_box("run", burning, {})
+    np.testing.assert_allclose(lo, [0.015, 0.005, 0.015])
+    np.testing.assert_allclose(hi, [0.025, 0.015, 0.025])
+    lo, hi = R.hot_gas_box("run", hot_air, {})
+    np.testing.assert_allclose(lo, [0.015, 0.005, 0.015])
+    np.testing.assert_allclose(hi, [0.025, 0.055, 0.025])
+    grids["temperature"] = np.full(shape, 293.15, dtype=np.float32)
+    assert R.hot_gas_box("run", burning, {}) is None
