@@ -133,6 +133,21 @@ def test_relaxation_bounds_stretch(device):
     assert stretch["one", True] < 0.2 and stretch["all", True] < 0.4
 
 
+def test_relaxation_bounds_the_edge_folds_stretch(device):
+    """fold_side = "edge" (the shipped paper's): every cell folding toward pi/4 stretches the unrelaxed
+    lattice's edges by more than 1 (measured 1.78), the default relaxation keeps them under the 0.4
+    bound (measured 0.17), and no tet inverts."""
+    stretch = {}
+    for it in (0, FFDParams().relax_iterations):
+        lat, faces, d = _sheet(device, relax_iterations=it, alpha=1.0e-2, fold_side="edge")
+        _heat(faces, lat, range(lat.cell_count), top=900.0, bottom=600.0)
+        for _ in range(60):
+            d.update(0.1)
+        assert TetMap(lat).quality_stats()["inverted_tets"] == 0
+        stretch[it > 0] = d.stats()["max_edge_stretch"]
+    assert stretch[False] > 1.0 and stretch[True] < 0.4, stretch
+
+
 def test_sheet_dt_independent_and_permanent(device):
     out = []
     for dt in (0.1, 0.05):

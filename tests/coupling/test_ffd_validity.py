@@ -408,3 +408,44 @@ def test_sheet_revert_undoes_only_the_cells_whose_strips_reach_a_failing_cell(de
     kept = {k: bool(a[c] == np.float32(0.1)) for k, c in cells.items()}
     assert kept == {"near": False, "far": side == "edge", "across": True}
     assert int(limited.numpy()[0]) == 8 * (3 - sum(kept.values()))
+
+
+def _corner_burn(device, side, steps=48, dt=0.1):
+    """A burn spreading from the corner (0, 0) of an 8 x 8 sheet (8 cm, 2 mm thick, the shipped paper's
+    FFD parameters): the cells within r = 1 + 0.5 t cells of the corner (t [s]) have a hotter top; per
+    update the largest out-of-plane displacement [m] and the host's worst tet quality."""
+    lat = Lattice((0.0, 0.0, 0.0), (W, W, TH), kind="auto", sheet_dims=(8, 8), device=device)
+    faces = FaceMap(lat)
+    d = SheetDeformer(lat, faces, FFDParams(alpha=3.0e-3, beta=20.0, temperature_threshold=400.0,
+                                            max_rotation_rate=0.5, relax_iterations=16, fold_side=side))
+    ij = np.array([(c % 8, c // 8) for c in range(lat.cell_count)], dtype=float) + 0.5
+    r_cell = np.hypot(ij[:, 0], ij[:, 1])
+    lift, worst = [], (np.inf, np.inf)
+    for n in range(steps):
+        t = np.full((lat.cell_count, 6), 300.0)
+        burnt = r_cell < 1.0 + 0.5 * n * dt
+        t[burnt, 4], t[burnt, 5] = 700.0, 500.0
+        faces.set_faces(t, np.zeros((lat.cell_count, 6)))
+        d.update(dt)
+        lift.append(float(np.abs((lat.deformed_numpy() - lat.rest_np)[:, 2]).max()))
+        ratio, edge = host_quality(lat)
+        worst = (min(worst[0], float(ratio.min())), min(worst[1], edge))
+    return np.asarray(lift), worst
+
+
+def test_edge_fold_grows_with_the_burnt_area_where_eq4_freezes(device):
+    """A burn spreading from a corner over 4.8 s (its radius from 1 to 3.4 cells). With fold_side =
+    "edge" the sheet's lift keeps growing as the burnt margin widens: over the last 2.4 s it grows
+    by more than half of what it had, and every 1.2 s it is higher than before; the lattice keeps its
+    bounds. Eq. 4's two-sided fold ("both") lifts more at first and then freezes at the tet bounds
+    (its lift over the last 2.4 s grows by less than a tenth).
+
+    Catches: an edge fold that stops at the first bound as the two-sided one does, one that does not
+    grow with the burnt cells, or one that breaks the lattice's bounds."""
+    lift, (ratio, edge) = _corner_burn(device, "edge")
+    assert lift[-1] > 1.5 * lift[23] > 0.0, lift
+    assert np.all(np.diff(lift[11::12]) > 0.0), lift[11::12]
+    assert ratio > MIN_VOLUME_RATIO and edge >= MIN_INNER_EDGE
+    both, _ = _corner_burn(device, "both")
+    assert both[23] > lift[23]
+    assert both[-1] < 1.1 * both[23], both

@@ -20,15 +20,17 @@ from sim.scene import load_scene, to_dict
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENES = os.path.join(ROOT, "scenes")
 PAPER = ("paper_crumple", "paper_no_crumple", "paper_no_relax")
-# a quick version of the scenes: 5.7 mm fluid cells, at most 4 substeps, 1.8 s of burning (the
-# sheet's own grid is unchanged: 0.5 mm cells, 2 through its 1 mm thickness)
-QUICK = ["domain.resolution=21", "time.max_substeps=4", "time.frames=54", "output.every=18"]
+# a quick version of the scenes: 5.7 mm fluid cells, at most 4 substeps, 3 s of burning (the
+# sheet's own grid is unchanged: 0.5 mm cells, 2 through its 1 mm thickness); the sheet curls as its
+# burnt margin widens (fold_side = "edge"), so it needs the burn's first 3 s to curl clearly
+QUICK = ["domain.resolution=21", "time.max_substeps=4", "time.frames=90", "output.every=30"]
 
 #: Bound of the largest lattice edge stretch |l|/l0 - 1 with the scenes' spring relaxation (16
 #: Jacobi iterations, max_stretch 0.1): docs/ffd.md measures 0.34 for the worst case the FFD
 #: parameters allow (every cell of an 8 x 8 sheet at the largest fold, pi/4), so 0.4 holds for
-#: any burn; without relaxation a burn exceeds it (fig. 9). Measured here: ~ 0.11 with, ~ 0.8
-#: without at low resolution; 0.25 with and 2.9 without in the full 6 s scenes.
+#: any burn (0.17 with the scenes' fold_side = "edge"); without relaxation a burn exceeds it (fig. 9)
+#: over the full 6 s scenes. The quick runs' 3 s stretch the unrelaxed edges 0.19, at least 1.5
+#: times the relaxed ones.
 STRETCH_BOUND = 0.4
 #: The sheet leaves its plane by more than this fraction of its smaller side (6 mm of 6 cm);
 #: measured: 12 mm at low resolution, 23 mm in the full scene.
@@ -238,7 +240,9 @@ def test_relaxation_bounds_the_edge_stretch(quick_runs):
     without = [edge_stretch(sheet(f)["lattice"], *sheet_geometry(m0)) for f in m0["frames"]]
     assert max(with_relax) < STRETCH_BOUND, with_relax
     worst = max(without)
-    assert worst[0] > STRETCH_BOUND, without
+    # 3 s into the burn the unrelaxed sheet's edges stretch well beyond the relaxed ones' (the full
+    # scene's 6 s takes them past STRETCH_BOUND: test_full_paper_no_relax)
+    assert worst[0] > 1.5 * max(with_relax), (worst, max(with_relax))
     assert worst[1], "the most stretched edge of the unrelaxed lattice is on its border (fig. 9)"
     # without relaxation the sheet still crumples and burns like the relaxed one
     check_crumples(m0)
@@ -263,6 +267,13 @@ def test_full_paper_crumple(tmp_path):
     check_crumples(m)
     check_burn_books(m)
     check_spread(out, m)
+    # the fold grows with the burnt area: from 2 s to the end (6 s) the sheet leaves its plane by half
+    # as much again at least (measured 5.4 -> 11.8 mm; eq. 4's two-sided fold froze at 16.7 mm from 1.7 s)
+    t = np.array([f["time"] for f in m["frames"]])
+    oop = np.array([sheet(f)["out_of_plane"] for f in m["frames"]])
+    area = np.array([sheet(f)["charred_area"] for f in m["frames"]])
+    at2 = int(np.argmin(np.abs(t - 2.0)))
+    assert oop[-1] > 1.5 * oop[at2] > 0.0 and area[-1] > 2.0 * area[at2], (oop[at2], oop[-1], area[at2], area[-1])
     stretch = [edge_stretch(sheet(f)["lattice"], *sheet_geometry(m))[0] for f in m["frames"]]
     assert max(stretch) < STRETCH_BOUND, stretch
     check_outputs(out, m)
