@@ -24,8 +24,9 @@ above the flame, not in its stand-off, and its drift along the stick does not sa
 sub-grid flame lies (counted, it sped the level match's front at 3.75 mm cells from 3.3 to 5.0 mm/s
 as the resolved plume drifted toward the tail; docs/physics.md). This is what makes a match spread
 slower with its head up (the front descends against the buoyant flow) than level, and faster with
-its head down (the front climbs inside the flow its own flame drives). A surface facing down keeps ``flame_underside_share`` of the attachment (its cosine with
-up, ``surface_up``, from the coupling): the buoyant flow lays the flame over the upper side.
+its head down (the front climbs inside the flow its own flame drives). A surface facing down keeps
+``flame_underside_share`` of the attachment (its cosine with up, ``surface_up``, from the
+coupling): the buoyant flow lays the flame over the upper side.
 ``thermal.conduct`` applies ``F h_f (T_f - T)``.
 
 The distance comes from the jump flooding algorithm (Rong and Tan 2006): every cell keeps the
@@ -92,7 +93,8 @@ def jump(src: wp.array3d[wp.vec3], dst: wp.array3d[wp.vec3], origin: wp.vec3, dx
 
 @wp.kernel
 def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity: wp.array3d[wp.vec3],
-          gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float], material_id: wp.array3d[wp.int32],
+          gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float],
+          material_id: wp.array3d[wp.int32],
           materials: wp.array[MaterialParams],
           origin: wp.vec3, dx: float, use_seed: int, out: wp.array3d[float]):
     """The flame's cover of each surface cell: max(gas flame, clamp(1 - d / L, 0, 1)), where the
