@@ -4,8 +4,8 @@ PY := .venv/bin/python
 export WARP_CACHE_PATH ?= $(HOME)/.cache/firesim/warp
 DEMO_SCENE ?= scenes/match_bend.toml
 DEMO_OUT ?= out/demo
-# the demo: match_bend's first 10 s at 2.5 mm fluid cells and a 2 ms step (the scene: 20 s at 1.9 mm and 1 ms), under 5 minutes on 2 CPU cores
-DEMO_ARGS ?= --set domain.resolution=30 --set time.max_dt=0.002 --frames 300
+# the demo: match_bend's first 8 s at 2.5 mm fluid cells and a 2 ms step (the scene: 20 s at 1.9 mm and 1 ms), under 5 minutes on 2 CPU cores
+DEMO_ARGS ?= --set domain.resolution=30 --set time.max_dt=0.002 --frames 240
 
 .PHONY: setup demo test test-slow bench clean
 setup:
