@@ -98,8 +98,9 @@ def test_tilted_matches_order():
 @pytest.mark.slow
 def test_front_speed_with_half_the_fluid_cell():
     """Halving the fluid cell (resolution 30 -> 60, 2.5 mm -> 1.25 mm) changes the front speed by
-    less than 30 % (measured: 1.97 and 1.88 mm/s; not at 3.75 mm cells, coarser than the stick:
-    docs/physics.md)."""
+    less than 30 % (not at 3.75 mm cells, coarser than the stick). Fails with this release's scenes:
+    2.11 against 1.12 mm/s over 8 s (docs/physics.md, "Resolution"); release 18eff47 measured 1.97
+    and 1.88."""
     a = run_variant(SCENE, [], 10.0, resolution=30)["front_speed"]
     b = run_variant(SCENE, [], 10.0, resolution=60)["front_speed"]
     assert abs(a - b) < 0.3 * b, (a, b)
