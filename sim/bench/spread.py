@@ -24,7 +24,9 @@ Reported per variant:
 * ``min_window_speed`` [m/s]: the least advance of the front over any ``WINDOW`` s of that span,
   over ``WINDOW`` (a stall shows as ~0);
 * ``free_end_turn`` [deg]: how far the free end's segment has turned from its rest direction in the
-  plane of it and gravity (positive: against gravity, its far end lifted; past 90 it curls back);
+  plane of it and gravity (positive: against gravity, its far end lifted; past 90 it curls back),
+  unwrapped: summed joint by joint from the other end (``chain_turn``), so a curl past 180 degrees
+  reads 200 or 300, not -160 or -60;
 * ``deformed_span``: the share of the stick's length whose segments have turned by more than
   ``TURNED_DEG`` from their rest direction;
 * ``burnt_unturned``: segments whose centre the front passed at least ``AGE`` s before the end that
@@ -117,6 +119,29 @@ def _segments(cs, lattice_world):
     return a / np.linalg.norm(a, axis=1, keepdims=True), b / np.linalg.norm(b, axis=1, keepdims=True)
 
 
+def chain_turn(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> float:
+    """The free end's turn [deg] from its rest direction about b x up (b its rest direction, outward;
+    positive: lifted against gravity), unwrapped: the first segment's turn from its rest direction
+    plus the signed turn of every joint out to segment ``free`` (0 or the last), so that a chain
+    curling through more than 180 degrees is not read modulo 360. ``cur`` and ``rest`` are the
+    segments' unit directions (tail to head), ``up`` a unit vector against gravity."""
+    n_seg = len(cur)
+    order = list(range(n_seg)) if free == n_seg - 1 else list(range(n_seg - 1, -1, -1))
+    sgn = 1.0 if free == n_seg - 1 else -1.0  # the outward direction along the axis
+    dirs = [sgn * np.asarray(cur[i], dtype=float) for i in order]
+    b = sgn * np.asarray(rest[free], dtype=float)
+    n = np.cross(b, up)
+    n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
+
+    def signed(p, q):  # the signed angle from p to q about n [rad]
+        return math.atan2(float(np.cross(p, q) @ n), float(p @ q))
+
+    total = signed(sgn * np.asarray(rest[order[0]], dtype=float), dirs[0])
+    for p, q in zip(dirs, dirs[1:]):
+        total += signed(p, q)
+    return math.degrees(total)
+
+
 def _angle(u, v) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)))
 
@@ -186,11 +211,7 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
     turn = _angle(cur, rest)  # each segment's turn from its rest direction [deg]
     free = 0 if cs.ffd.anchor == "head" else len(cur) - 1
     sgn = 1.0 if free == len(cur) - 1 else -1.0  # the free end's outward direction along the axis
-    b, a = sgn * rest[free], sgn * cur[free]
-    n = np.cross(b, up)
-    n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
-    # the signed angle from the rest direction to the current one about b x up: positive lifts it
-    free_end_turn = math.degrees(math.atan2(float(np.cross(b, a) @ n), float(b @ a)))
+    free_end_turn = chain_turn(cur, rest, free, up)
     joints = _angle(cur[1:], cur[:-1])
     total = float(joints.sum())
     length = float(scene.solids[name].shape.length)

@@ -162,3 +162,24 @@ def test_front_fit_stops_where_the_front_reaches_the_tail():
     assert whole < 0.9 * 0.005
     speed, win, t_end, _ = front_fit(t, f, 0.09, 2.0)  # a longer stick: never near its end
     assert t_end is None and speed == pytest.approx(whole, rel=1e-9) and win == pytest.approx(0.0, abs=1e-9)
+
+
+def test_chain_turn_unwraps_a_curl_past_half_a_turn():
+    """A 20-segment stick held at its tail, its last 15 segments each turned 20 degrees more than the
+    one before, upward (against gravity along -y): the free end has turned 300 degrees, which the
+    angle between its rest and current directions alone would read as -60. Held at its head
+    (free end 0, the mirror curl, head end lifted), the same. A straight chain: 0.
+
+    Catches: a free-end turn read modulo 360 (match_curl's hook past the vertical then fails the
+    slow test's 90 degrees), or the wrong sign."""
+    from sim.bench.spread import chain_turn
+
+    up = np.array([0.0, 1.0, 0.0])
+    rest = np.tile([1.0, 0.0, 0.0], (20, 1))
+    ang = np.radians(np.concatenate([np.zeros(5), 20.0 * np.arange(1, 16)]))
+    cur = np.stack([np.cos(ang), np.sin(ang), np.zeros(20)], axis=1)
+    assert chain_turn(cur, rest, 19, up) == pytest.approx(300.0, abs=1e-6)
+    # held at the head: the segments (tail -> head) of the tail end's curl, its outward end lifted
+    mirrored = np.stack([np.cos(ang[::-1]), -np.sin(ang[::-1]), np.zeros(20)], axis=1)
+    assert chain_turn(mirrored, rest, 0, up) == pytest.approx(300.0, abs=1e-6)
+    assert chain_turn(rest, rest, 19, up) == 0.0
