@@ -210,7 +210,6 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
     up = -g / np.linalg.norm(g)
     turn = _angle(cur, rest)  # each segment's turn from its rest direction [deg]
     free = 0 if cs.ffd.anchor == "head" else len(cur) - 1
-    sgn = 1.0 if free == len(cur) - 1 else -1.0  # the free end's outward direction along the axis
     free_end_turn = chain_turn(cur, rest, free, up)
     joints = _angle(cur[1:], cur[:-1])
     total = float(joints.sum())
