@@ -5,10 +5,11 @@ pose, and runs the exchange of every substep, in this order (docs/architecture.m
    that the deformed solid covers, from phi at their inverse-mapped local position;
    (2. the fluid step runs between ``pre_fluid`` and ``post_fluid``)
 3. fluid -> solid heat: the gas temperature at the forward-mapped surface of each local
-   near-surface cell becomes the solid's ``gas_temperature`` (stage "heat");
+   near-surface cell becomes the solid's ``gas_temperature``, each gas cell's excess heat shared
+   over the surface beneath it by where the sub-grid flame stands (``coupling.subgrid``; stage "heat");
 4. the solid step (stage "solid");
-5. pyrolysis -> fuel: the mass each local cell lost, times the yield, splatted into the fluid's
-   fuel at its forward-mapped world position, and
+5. pyrolysis -> fuel: the mass each local cell lost, times the yield, added to the fluid's fuel
+   in the gas cell at its forward-mapped world position, and
 6. the FFD update: surface values mapped onto the proxy faces, the proxy deformed (stage
    "fuel_ffd").
 
@@ -28,6 +29,7 @@ from fluid.state import FluidPort
 from solid.pose import DevicePose, Pose
 
 from . import kernels as K
+from . import subgrid
 from . import world_fields
 from .ffd import FFDProxy
 from .state import CoupledSolidState, CouplerState
@@ -71,6 +73,13 @@ class CoupledSolid:
         # per material id (0: the body's material, 1: a match head's)
         self.ignition_temperature = wp.array([body.material.ignition_temperature,
                                               body.head_material.ignition_temperature], dtype=float, device=device)
+        shape = tuple(int(n) for n in body.shape)
+        #: coupling scratch on the solid's grid, rewritten every substep before it is read: the world
+        #: point [m] where each near-surface cell reads the gas, the sub-grid flame's attachment and
+        #: the sub-grid gas weight of each surface cell (``coupling.subgrid``)
+        self.gas_point = wp.zeros(shape, dtype=wp.vec3, device=device)
+        self.attachment = wp.zeros(shape, dtype=float, device=device)
+        self.gas_weight = wp.zeros(shape, dtype=float, device=device)
         self.volatile_heating_time = wp.array([body.material.volatile_heating_time,
                                                body.head_material.volatile_heating_time], dtype=float, device=device)
         lat = self.proxy.lattice
@@ -160,6 +169,10 @@ class Coupler:
         #: 0 between substeps (scratch: written and reset inside the substep)
         self.lit_temperature = wp.zeros(g.shape, dtype=float, device=device)
         self.lit_fraction = wp.zeros(g.shape, dtype=float, device=device)
+        #: per fluid cell, the sub-grid gas weight's sums over the surface that reads it [m^2]
+        #: (``coupling.subgrid``); 0 between substeps (scratch: written and cleared inside the substep)
+        self.subgrid_w = wp.zeros(g.shape, dtype=float, device=device)
+        self.subgrid_a = wp.zeros(g.shape, dtype=float, device=device)
         self.free = [name for name, cs in self.solids.items() if cs.pose.kind == "free"]
         """Names of the solids whose pose is ``free`` (rigid bodies, ``self.rigid``)."""
         self.rigid = None
@@ -367,8 +380,21 @@ class Coupler:
                    *self._forward_args(cs), cs.pose_R, cs.pose_v,
                    self._f_origin, self._f_dx, nx, ny, nz, f.temperature, f.flame, f.u, f.v, f.w,
                    body.gas_temperature, body.gas_flame, body.gas_velocity, self._up, body.surface_up,
-                   body.gas_up],
+                   body.gas_up, cs.gas_point],
                   device=self.device)
+        if body.flame_on:
+            # the gas cells' excess heat shared over the surface by where the sub-grid flame stands
+            body.flame_attachment(cs.attachment)
+            fgrid = (self._f_origin, self._f_dx, nx, ny, nz)
+            wp.launch(subgrid.splat_weights, body.shape,
+                      [body.surface_area, body.pyrolysis_rate, body.char, cs.attachment, cs.gas_point,
+                       float(subgrid.FLOOR), *fgrid, cs.gas_weight, self.subgrid_w, self.subgrid_a],
+                      device=self.device)
+            wp.launch(subgrid.read_temperature, body.shape,
+                      [body.surface_area, cs.gas_weight, cs.gas_point, float(body.ambient_temperature), *fgrid, f.temperature, self.subgrid_w, self.subgrid_a,
+                       body.gas_temperature], device=self.device)
+            wp.launch(subgrid.clear_sums, body.shape,
+                      [body.surface_area, cs.gas_point, *fgrid, self.subgrid_w, self.subgrid_a], device=self.device)
 
     def _inject_and_deform(self, cs, dt: float) -> None:
         # step 2 of the next substep, done here so the books close at every frame boundary:

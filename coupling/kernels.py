@@ -183,8 +183,13 @@ def inject_fuel(
     fuel: wp.array3d(dtype=float), lit_temperature: wp.array3d(dtype=float), lit_fraction: wp.array3d(dtype=float),
     injected: wp.array(dtype=wp.float64), heating_time: wp.array(dtype=float), dt: float,
 ):
-    """Step 5: the fuel gas each local cell released (``SolidState.fuel_released``), splatted into the fluid's fuel
-    [kg/m^3] at its forward-mapped world position (trilinear weights summing to 1: mass exact). Volatiles from
+    """Step 5: the fuel gas each local cell released (``SolidState.fuel_released``), added to the fluid's fuel
+    [kg/m^3] in the gas cell that holds its release point (the forward-mapped surface point, ``offset`` [m]
+    outside), or, where that cell is solid, splatted trilinearly over the gas cells around it (weights
+    renormalised to 1): mass exact either way. A trilinear splat everywhere would put the fuel, and the
+    heat it releases as it burns, up to a fluid cell ahead of the burning surface, and the wood there
+    would be preheated by a flame that is not over it (at 3.75 mm cells the splat ran the level match's
+    front at 2.5 mm/s, this at 0.7, with a 2 mm sub-grid flame; docs/physics.md, "Resolution"). Volatiles from
     a surface at or above its ignition temperature heat the gas cells they enter toward the surface
     temperature: at once (``heating_time`` 0 s) or by 1 - exp(-dt / heating_time) of the difference. This
     kernel only records, per gas cell, the hottest such surface (``lit_temperature``) and the fastest
@@ -213,6 +218,21 @@ def inject_fuel(
     n = grad_phi(phi, i, j, k, sx, sy, sz)
     x = surface_point_world(p, n, phi[i, j, k], s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v,
                             rest_inv, rest_x0, deformed, pose_R[0], pose_v[0])
+    rho = gas / (f_dx * f_dx * f_dx)
+    # into the gas cell that holds the release point: the flame the fuel feeds stands over the
+    # surface that released it, not a cell ahead of it (a trilinear splat spreads the fuel, and the
+    # heat it releases, a fluid cell along the surface)
+    g = (x - f_origin) / f_dx
+    ci = wp.clamp(int(wp.floor(g[0])), 0, nx - 1)
+    cj = wp.clamp(int(wp.floor(g[1])), 0, ny - 1)
+    ck = wp.clamp(int(wp.floor(g[2])), 0, nz - 1)
+    if solid[ci, cj, ck] < 0.5:
+        wp.atomic_add(fuel, ci, cj, ck, rho)
+        if lit:
+            wp.atomic_max(lit_temperature, ci, cj, ck, ts)
+            wp.atomic_max(lit_fraction, ci, cj, ck, heat_frac)
+        wp.atomic_add(injected, 0, wp.float64(gas))
+        return
     c0, w0 = cell_stencil(f_origin, f_dx, nx, ny, nz, x)
     i0 = c0[0]
     j0 = c0[1]
@@ -220,7 +240,7 @@ def inject_fuel(
     fx = w0[0]
     fy = w0[1]
     fz = w0[2]
-    # trilinear weights over the gas cells only (renormalised), so no fuel lands inside a solid
+    # where that cell is solid: trilinear weights over the gas cells only (renormalised), so no fuel lands inside a solid
     wsum = float(0.0)
     for q in range(8):
         di = q & 1
@@ -229,7 +249,6 @@ def inject_fuel(
         w = wp.where(di == 1, fx, 1.0 - fx) * wp.where(dj == 1, fy, 1.0 - fy) * wp.where(dk == 1, fz, 1.0 - fz)
         if solid[i0 + di, j0 + dj, k0 + dk] < 0.5:
             wsum += w
-    rho = gas / (f_dx * f_dx * f_dx)
     for q in range(8):
         di = q & 1
         dj = (q >> 1) & 1
@@ -259,14 +278,15 @@ def sample_gas_temperature(
     flame: wp.array3d(dtype=float), u: wp.array3d(dtype=float), v: wp.array3d(dtype=float),
     w: wp.array3d(dtype=float), gas_temperature: wp.array3d(dtype=float), gas_flame: wp.array3d(dtype=float),
     gas_velocity: wp.array3d(dtype=wp.vec3), up: wp.vec3, surface_up: wp.array3d(dtype=float),
-    gas_up: wp.array3d(dtype=wp.vec3),
+    gas_up: wp.array3d(dtype=wp.vec3), gas_point: wp.array3d(dtype=wp.vec3),
 ):
     """Step 3: the gas temperature [K], flame intensity [0..1] and velocity [m/s] next to each local
     cell inside the solid or within ``near`` [m] of its surface, sampled in the world at the
     forward-mapped position of the cell's nearest surface point pushed ``offset`` [m] outward; the
     velocity turned into the solid's local frame by the inverse of the rigid pose's rotation; the
     cosine between the surface's outward normal there, in the world, and ``up`` (a unit vector
-    against gravity, or zero); and ``up`` turned into the solid's local frame the same way."""
+    against gravity, or zero); ``up`` turned into the solid's local frame the same way; and the world
+    sample point itself into ``gas_point`` [m] (``coupling.subgrid`` reads it)."""
     c = wp.tid()
     # k fastest, the memory order of the (i, j, k) arrays: neighbouring threads touch
     # neighbouring addresses (coalesced on CUDA)
@@ -281,6 +301,7 @@ def sample_gas_temperature(
     x, nw = surface_frame_world(p, n, d, s_dx, offset, lat_lo, lat_hi, lat_cell, lnx, lny, lnz, tet_v,
                                 rest_inv, rest_x0, deformed, pose_R[0], pose_v[0])
     surface_up[i, j, k] = wp.dot(nw, up)
+    gas_point[i, j, k] = x
     gas_temperature[i, j, k] = sample_cell_centred(temperature, f_origin, f_dx, nx, ny, nz, x)
     gas_flame[i, j, k] = sample_cell_centred(flame, f_origin, f_dx, nx, ny, nz, x)
     gas_velocity[i, j, k] = wp.transpose(pose_R[0]) * sample_velocity(u, v, w, (x - f_origin) / f_dx)

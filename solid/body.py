@@ -280,6 +280,26 @@ class SolidBody:
             elif gated:  # the same schedule, planned on the host, decided on the device
                 wp.capture_if(sc.reinit_gates[outer], on_true=self._reinit_launches)
 
+    @property
+    def flame_on(self) -> bool:
+        """Whether a material of the body has a sub-grid flame (a flame heat transfer coefficient > 0)."""
+        return self._flame_on
+
+    def flame_attachment(self, out) -> None:
+        """The sub-grid flame's attachment [0..1] of every surface cell, without the gas flame's
+        share, from the state as it is (the last step's pyrolysis rates, the sampled gas flame and
+        flow) into ``out`` (float32, the grid's shape): ``flame.flame_cover`` with
+        ``attachment_only``. It uses the jump flooding scratch, which ``step`` rewrites before it
+        reads it. Zero without a flame. Launches only."""
+        st, sc = self.state, self.scratch
+        if not self._flame_on:
+            out.zero_()
+            return
+        o = wp.vec3(*[float(v) for v in self.origin])
+        flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.gas_up,
+                          st.surface_up, st.surface_area, st.material_id, self._materials, o, self.dx,
+                          self._flame_reach, sc.seed_a, sc.seed_b, out, self.device, attachment_only=True)
+
     def reinitialize(self, iterations: int = _REINIT_ITERATIONS) -> None:
         """Makes phi a signed distance again without moving its zero level set (narrow band).
 

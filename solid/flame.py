@@ -96,18 +96,19 @@ def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity:
           gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float],
           material_id: wp.array3d[wp.int32],
           materials: wp.array[MaterialParams],
-          origin: wp.vec3, dx: float, use_seed: int, out: wp.array3d[float]):
+          origin: wp.vec3, dx: float, use_seed: int, attachment_only: int, out: wp.array3d[float]):
     """The flame's cover of each surface cell: max(gas flame, clamp(1 - d / L, 0, 1)), where the
     reach L = flame_reach / (1 + |u| flame_reach / alpha) shrinks with a flow u < 0 toward the
     nearest anchor (opposed) and L = min(flame_reach (1 + u flame_reach / alpha), flame_concurrent)
     grows with a flow u > 0 away from it (concurrent), u = flame_buoyant (up . s) + min(v . s, 0)
     along the spread direction s (the module docstring), the attachment scaled by
     1 - (1 - flame_under) max(0, -c) for a surface facing down (c the cosine of its normal with up); 0 off
-    the surface."""
+    the surface. With ``attachment_only`` 1, the attachment alone (the gas flame left out)."""
     i, j, k = wp.tid()
     f = float(0.0)
     if area[i, j, k] > 0.0:
-        f = wp.clamp(gas_flame[i, j, k], 0.0, 1.0)
+        if attachment_only == 0:
+            f = wp.clamp(gas_flame[i, j, k], 0.0, 1.0)
         m = materials[material_id[i, j, k]]
         reach = m.flame_reach
         if use_seed != 0 and reach > 0.0:
@@ -144,10 +145,11 @@ def jump_steps(reach: float, dx: float) -> list[int]:
 
 
 def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials, origin,
-                dx: float, reach: float, seed_a, seed_b, out, device) -> None:
+                dx: float, reach: float, seed_a, seed_b, out, device, attachment_only: bool = False) -> None:
     """The sub-grid flame's cover [0..1] of every surface cell into ``out`` (see the module
     docstring); ``reach`` [m] is the largest attachment length of the body's materials, ``seed_a`` and
-    ``seed_b`` vec3 scratch of the grid's shape. Launches only."""
+    ``seed_b`` vec3 scratch of the grid's shape. With ``attachment_only``, the attachment alone,
+    without the gas flame's share (the coupling's sub-grid gas weight). Launches only."""
     nx, ny, nz = temperature.shape
     steps = jump_steps(reach, dx)
     src = seed_a
@@ -159,4 +161,4 @@ def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, 
             wp.launch(jump, temperature.shape, [src, dst, origin, dx, int(st), nx, ny, nz], device=device)
             src, dst = dst, src
     wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials,
-                                         origin, dx, int(bool(steps)), out], device=device)
+                                         origin, dx, int(bool(steps)), int(bool(attachment_only)), out], device=device)

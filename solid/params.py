@@ -21,7 +21,8 @@ Material model (the kernels in ``solid/thermal.py`` and ``solid/regression.py`` 
   coefficient from a sub-grid model, not from the cell temperature), the flame's own heat flux is
   modelled: ``h_f (T_f - T)`` with ``flame_heat_transfer_coefficient`` h_f (the gas conductivity over
   the stand-off, k_g / delta ~ 0.1 W/(m K) / 2 mm = 50 W/(m^2 K)) and ``flame_temperature`` T_f,
-  weighted by the flame's cover F of the surface cell [0..1]: F = max(gas flame, attachment),
+  on the flame's cover F of the surface cell [0..1], whose share exchanges with the flame instead of
+  the resolved gas (``thermal.conduct``: F h_f (T_f - T) + (1 - F) (h + h_rad) (T_g - T)); F = max(gas flame, attachment),
   where the gas flame is the fluid's flame intensity next to the cell (the coupling samples it:
   where the resolved flame or its plume lies against the surface, e.g. above a burning zone or
   along a stick whose head points down), and the attachment ``clamp(1 - d / flame_attachment_length,
@@ -186,8 +187,9 @@ class SolidMaterial:
                                     "~ 1e-4-1e-3)", ge=0.0)
     """Char oxidation mass flux [kg/(m^2 s)]."""
     flame_heat_transfer_coefficient: float = _f(0.0, "W/(m^2 K)", "h_f of the sub-grid flame heat flux "
-                                                "F h_f (flame_temperature - T) into a surface cell covered by a "
-                                                "flame (the gas conductivity over the flame's stand-off, "
+                                                "F h_f (flame_temperature - T) into the share F of a surface cell "
+                                                "a flame covers, which then exchanges no heat with the resolved "
+                                                "gas (the gas conductivity over the flame's stand-off, "
                                                 "~ 0.1 W/(m K) / 1-3 mm = 30-100); 0 turns it off", ge=0.0)
     """Sub-grid flame heat transfer coefficient [W/(m^2 K)]."""
     flame_temperature: float = _f(1800.0, "K", "temperature of the sub-grid flame sheet (a laminar wood or "

@@ -244,7 +244,7 @@ def conduct(t_in: wp.array3d[float], t_out: wp.array3d[float], phi: wp.array3d[f
             material_id: wp.array3d[wp.int32], materials: wp.array[MaterialParams], dx: float, dt: float,
             nx: int, ny: int, nz: int):
     """One conduction substep: explicit face fluxes, point-implicit boundary exchange
-    (h + h_rad)(T_gas - T) + F h_f (T_f - T) with h_rad = eps sigma (T_gas^2 + T^2)(T_gas + T) and F the
+    (1 - F)(h + h_rad)(T_gas - T) + F h_f (T_f - T) with h_rad = eps sigma (T_gas^2 + T^2)(T_gas + T) and F the
     sub-grid flame's cover, and the heat of pyrolysis as a sink over the front area. With
     dt <= F_FLOOR C dx^2 / (6 k) every new temperature is a convex combination of old temperatures, the
     gas and the flame temperature (maximum principle)."""
@@ -282,12 +282,15 @@ def conduct(t_in: wp.array3d[float], t_out: wp.array3d[float], phi: wp.array3d[f
     den = cap
     a = area[i, j, k] * exposure[i, j, k]
     if a > 0.0:
+        # the sub-grid flame's cover F partitions the surface: the covered share exchanges with the
+        # flame standing on it, the rest with the resolved gas next to it
+        fc = wp.clamp(flame_cover[i, j, k], 0.0, 1.0)
         tg = gas_temperature[i, j, k]
         hr = m.emissivity * SIGMA * (tg * tg + T * T) * (tg + T)
-        H = (m.h + hr) * a
+        H = (m.h + hr) * a * (1.0 - fc)
         num += H * tg
         den += H
-        Hf = m.flame_h * flame_cover[i, j, k] * a
+        Hf = m.flame_h * fc * a
         num += Hf * m.flame_temperature
         den += Hf
     sink = rate[i, j, k] * front_area[i, j, k] * m.heat_of_pyrolysis

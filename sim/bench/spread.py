@@ -31,6 +31,10 @@ Reported per variant:
   ``TURNED_DEG`` from their rest direction;
 * ``burnt_unturned``: segments whose centre the front passed at least ``AGE`` s before the end that
   have not turned by ``TURNED_DEG`` (0: every segment that burnt has bent);
+* ``unreached_turned``: segments whose centre the front never passed that have turned by more
+  than ``TURNED_DEG`` (0: the wood the burn has not reached stays straight);
+* ``anchor_shift`` [m]: how far the centre of the lattice's anchored end section (``ffd.anchor``)
+  has moved from its rest position (None for a lattice without an anchor);
 * ``max_bend_share``: the largest bend between two neighbouring segments over the sum of all of
   them (1: a single joint carries the whole bend).
 
@@ -211,6 +215,12 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
     turn = _angle(cur, rest)  # each segment's turn from its rest direction [deg]
     free = 0 if cs.ffd.anchor == "head" else len(cur) - 1
     free_end_turn = chain_turn(cur, rest, free, up)
+    # how far the lattice's anchored end section has moved from where it rests [m] (None unanchored)
+    from coupling.coupler import stick_centres
+
+    c_now, c_rest = stick_centres(cs, lat)
+    end = {"tail": 0, "head": -1}.get(cs.ffd.anchor)
+    anchor_shift = None if end is None else float(np.linalg.norm(c_now[end] - c_rest[end]))
     joints = _angle(cur[1:], cur[:-1])
     total = float(joints.sum())
     length = float(scene.solids[name].shape.length)
@@ -226,6 +236,8 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
             "wall_s": wall, "solid": name, "length": length, "time": ts, "burn_front": front,
             "charred_length": charred, "mass": mass, "bend_angle": bend, "tip_rise": rise,
             "front_speed": speed, "min_window_speed": win, "reached_end": t_end, "free_end_turn": free_end_turn,
+            "anchor_shift": anchor_shift,
+            "unreached_turned": int(sum(1 for i, tp in enumerate(passed) if tp is None and turn[i] > TURNED_DEG)),
             "segment_turn": turn.tolist(), "deformed_span": float(np.mean(turn > TURNED_DEG)),
             "burnt_unturned": int(sum(1 for i in old if turn[i] <= TURNED_DEG)), "burnt_segments": len(old),
             "max_bend_share": float(joints.max() / total) if total > 0 else None}

@@ -110,6 +110,35 @@ def test_flame_heat_flux_size(device):
         assert (T[solid] - 300.0).min() > 1.0
 
 
+@pytest.mark.parametrize("cover", [1.0, 0.5])
+def test_flame_cover_partitions_the_surface(device, cover):
+    """Where the sub-grid flame covers a share F of a surface cell, that share exchanges with the
+    flame and only the rest with the resolved gas: one step moves each surface cell to
+    (C T0 + (1 - F) H T_g + F H_f T_f) / (C + (1 - F) H + F H_f), H = h A, H_f = h_f A (the gas
+    cold, 300 K, below the wood at 500 K; no radiation, negligible conduction).
+
+    Catches: the flame's flux added on top of the convection to the cold gas (the covered wood
+    would keep losing heat to a gas the flame displaces), the partition dropped or inverted."""
+    h, hf, tf, tg, t0 = 80.0, 40.0, 1700.0, 300.0, 500.0
+    b, mat = _bar(device, conductivity=1.0e-6, char_conductivity=1.0e-6, heat_transfer_coefficient=h,
+                  emissivity=0.0, flame_heat_transfer_coefficient=hf, flame_temperature=tf)
+    b.gas_flame.fill_(cover)
+    b.gas_temperature.fill_(tg)
+    b.temperature.fill_(t0)
+    dt = 0.01
+    b.step(dt)
+    solid = b.phi.numpy() < 0.0
+    T = b.temperature.numpy()
+    area = b.surface_area.numpy().astype(np.float64)
+    C = mat.density * mat.specific_heat * DX ** 3 / dt
+    H, Hf = h * area, hf * area
+    want = (C * t0 + (1 - cover) * H * tg + cover * Hf * tf) / (C + (1 - cover) * H + cover * Hf)
+    np.testing.assert_allclose(T[solid], want[solid], rtol=1e-5)
+    additive = (C * t0 + H * tg + cover * Hf * tf) / (C + H + cover * Hf)
+    surf = solid & (area > 0)
+    assert np.all(T[surf] - additive[surf] > 0.05)
+
+
 @pytest.mark.parametrize("reach,wind,ub,upx,conc", [
     (0.001, 0.0, 0.0, 0.0, 0.0), (0.003, 0.0, 0.0, 0.0, 0.006),  # still gas
     (0.003, 0.2, 0.0, 0.0, 0.006), (0.003, -0.2, 0.0, 0.0, 0.006),  # resolved flow: opposed, concurrent
