@@ -154,6 +154,37 @@ def test_lit_volatiles_heat_the_gas_at_the_material_rate(device, tau):
     np.testing.assert_allclose(T[~fed & (sim.fluid.solid.numpy() <= 0.5)], 300.0)
 
 
+def test_fuel_enters_the_gas_cell_of_its_release_point(device):
+    """Each solid cell's fuel goes into the one gas cell that holds its release point, one fluid
+    cell outside its surface point: so every gas cell that receives fuel has its centre within
+    dx (1 + sqrt(3) / 2) of the surface (its world mesh's vertices, within a solid cell of it), and
+    the mass is exact. Catches: the trilinear splat of the releases up to a5c8c95, which put fuel into cells up
+    to dx (1 + sqrt(3)) away, a cell ahead of the burning wood (docs/physics.md)."""
+    sim = Simulation(match_scene(device, solids={"match": {
+        "cell_size": 0.0005,
+        "shape": {"kind": "match", "length": 0.04, "width": 0.002, "head_radius": 0.0015, "head_length": 0.004},
+        "pose": {"kind": "held", "held_end": "tail"}}}))
+    c = sim.coupler
+    cs = c.solids["match"]
+    body = cs.body
+    dt = 0.002
+    c.pre_fluid(dt, 0.0)
+    released = np.where(body.phi.numpy() < 0.0, 1e-12, 0.0).astype(np.float32)
+    body.fuel_released.assign(released)
+    sim.fluid.fuel.zero_()
+    c._inject_and_deform(cs, dt)
+    dx = sim.grid.dx
+    fuel = sim.fluid.fuel.numpy()
+    fed = fuel > 0.0
+    assert fed.sum() > 10
+    g = sim.grid
+    centres = np.asarray(g.origin) + (np.argwhere(fed) + 0.5) * dx
+    verts = c.world_surface("match").vertices
+    near = np.sqrt(((centres[:, None, :] - verts[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    assert near.max() <= dx * (1.0 + 0.5 * np.sqrt(3.0)) + body.dx, near.max() / dx
+    assert fuel.sum() * dx ** 3 == pytest.approx(float(released.astype(np.float64).sum()), rel=1e-4)
+
+
 @pytest.mark.parametrize("gravity,bend", [((0.0, -9.81, 0.0), False), ((0.0, 0.0, -9.81), False),
                                           ((0.0, -9.81, 0.0), True)])
 def test_surface_up_is_the_world_normals_cosine_with_up(device, gravity, bend):
