@@ -13,6 +13,9 @@ from .ffd.kernels_tet import forward_point, inverse_point
 
 wp.set_module_options({"enable_backward": False})
 
+TIE = wp.constant(1.0e-4)
+"""A point closer than this to a fluid cell face [cells] is on it (``inject_fuel`` splits it)."""
+
 
 @wp.func
 def grad_phi(phi: wp.array3d(dtype=float), i: int, j: int, k: int, sx: int, sy: int, sz: int):
@@ -223,16 +226,39 @@ def inject_fuel(
     # surface that released it, not a cell ahead of it (a trilinear splat spreads the fuel, and the
     # heat it releases, a fluid cell along the surface)
     g = (x - f_origin) / f_dx
-    ci = wp.clamp(int(wp.floor(g[0])), 0, nx - 1)
-    cj = wp.clamp(int(wp.floor(g[1])), 0, ny - 1)
-    ck = wp.clamp(int(wp.floor(g[2])), 0, nz - 1)
-    if solid[ci, cj, ck] < 0.5:
-        wp.atomic_add(fuel, ci, cj, ck, rho)
-        if lit:
-            wp.atomic_max(lit_temperature, ci, cj, ck, ts)
-            wp.atomic_max(lit_fraction, ci, cj, ck, heat_frac)
+    # a release point on a cell face (within TIE of a cell: a solid cell centre that coincides with a
+    # fluid face) is split evenly between the cells on either side, so that mirror-symmetric inputs
+    # feed mirror-symmetric cells; floor() alone would pick a side by round-off
+    lo = wp.vec3i(0)
+    hi = wp.vec3i(0)
+    top = wp.vec3i(nx - 1, ny - 1, nz - 1)
+    for a in range(3):
+        b = int(wp.floor(g[a]))
+        f = g[a] - float(b)
+        lo[a] = wp.clamp(b, 0, top[a])
+        hi[a] = lo[a]
+        if f < TIE:
+            lo[a] = wp.clamp(b - 1, 0, top[a])
+        elif f > 1.0 - TIE:
+            hi[a] = wp.clamp(b + 1, 0, top[a])
+    parts = float((hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1))
+    share = float(0.0)
+    for q in range(8):
+        ci = lo[0] + (q & 1)
+        cj = lo[1] + ((q >> 1) & 1)
+        ck = lo[2] + ((q >> 2) & 1)
+        if ci <= hi[0] and cj <= hi[1] and ck <= hi[2]:
+            if solid[ci, cj, ck] < 0.5:
+                wp.atomic_add(fuel, ci, cj, ck, rho / parts)
+                share += 1.0 / parts
+                if lit:
+                    wp.atomic_max(lit_temperature, ci, cj, ck, ts)
+                    wp.atomic_max(lit_fraction, ci, cj, ck, heat_frac)
+    if share > 1.0 - 1.0e-6:
         wp.atomic_add(injected, 0, wp.float64(gas))
         return
+    # the share that fell on solid cells: splatted over the gas cells around the point
+    rho = rho * (1.0 - share)
     c0, w0 = cell_stencil(f_origin, f_dx, nx, ny, nz, x)
     i0 = c0[0]
     j0 = c0[1]

@@ -262,7 +262,8 @@ class SolidBody:
                                     self.dx, st.pyrolysis_rate, sc.front_area, sc.speed, sc.any_burning, dev)
             if self._flame_on:
                 flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.gas_up,
-                                  st.surface_up, st.surface_area, st.material_id, self._materials, o, self.dx, self._flame_reach, sc.seed_a, sc.seed_b,
+                                  st.surface_up, st.surface_area, st.phi, st.material_id, self._materials, o, self.dx,
+                                  self._flame_reach, sc.seed_a, sc.seed_b,
                                   sc.flame_cover, dev)
             thermal.conduct_heat(st.temperature, sc.t_tmp, st.phi, st.surface_area, st.exposure, st.gas_temperature,
                                  sc.flame_cover, st.pyrolysis_rate, sc.front_area, st.char, st.material_id,
@@ -297,7 +298,7 @@ class SolidBody:
             return
         o = wp.vec3(*[float(v) for v in self.origin])
         flame.flame_cover(st.temperature, st.pyrolysis_rate, st.gas_flame, st.gas_velocity, st.gas_up,
-                          st.surface_up, st.surface_area, st.material_id, self._materials, o, self.dx,
+                          st.surface_up, st.surface_area, st.phi, st.material_id, self._materials, o, self.dx,
                           self._flame_reach, sc.seed_a, sc.seed_b, out, self.device, attachment_only=True)
 
     def reinitialize(self, iterations: int = _REINIT_ITERATIONS) -> None:

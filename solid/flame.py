@@ -12,7 +12,12 @@ the solid's local frame) at that cell is
 
 the sub-grid flame's own buoyant flow up along the surface (``gas_up``, up in the local frame) and
 the part of the resolved gas velocity v (``gas_velocity``, sampled one fluid cell off the surface)
-that flows toward the anchor. Where u < 0 (an opposed flow) it shortens the attachment length L
+that flows toward the anchor, both along the surface: up and v with their parts along the surface's
+outward normal n (from phi) removed, ``up - (up . n) n``. A flow normal to the surface runs onto or
+off it (at the underside of a horizontal stick the buoyant flow and the air drawn in rise onto the
+surface), not along the spread; counted, it cut the attachment of a stick's underside, whose nearest
+anchor is the burning top 2 mm above it (s straight down), to nothing, and the underside of the
+shipped match stopped burning after 9 s (docs/physics.md, "The underside burns too"). Where u < 0 (an opposed flow) it shortens the attachment length L
 to ``L / (1 + |u| L / flame_gas_diffusivity)``: de Ris's heated length of opposed-flow flame spread,
 alpha / |u|, joined to L where the flow stops. Where u > 0 (concurrent) it lengthens it to
 ``min(L (1 + u L / alpha), flame_concurrent_reach)``: the flame's leading edge is carried
@@ -91,9 +96,25 @@ def jump(src: wp.array3d[wp.vec3], dst: wp.array3d[wp.vec3], origin: wp.vec3, dx
     dst[i, j, k] = best
 
 
+@wp.func
+def surface_normal(phi: wp.array3d[float], i: int, j: int, k: int):
+    """Unit outward normal from central differences of phi (one-sided at the grid's edge); 0 where
+    phi is flat."""
+    nx = phi.shape[0]
+    ny = phi.shape[1]
+    nz = phi.shape[2]
+    g = wp.vec3(phi[wp.min(i + 1, nx - 1), j, k] - phi[wp.max(i - 1, 0), j, k],
+                phi[i, wp.min(j + 1, ny - 1), k] - phi[i, wp.max(j - 1, 0), k],
+                phi[i, j, wp.min(k + 1, nz - 1)] - phi[i, j, wp.max(k - 1, 0)])
+    n = wp.length(g)
+    if n > 0.0:
+        return g / n
+    return wp.vec3(0.0)
+
+
 @wp.kernel
 def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity: wp.array3d[wp.vec3],
-          gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float],
+          gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float], phi: wp.array3d[float],
           material_id: wp.array3d[wp.int32],
           materials: wp.array[MaterialParams],
           origin: wp.vec3, dx: float, use_seed: int, attachment_only: int, out: wp.array3d[float]):
@@ -118,9 +139,14 @@ def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity:
                 d = wp.length(r)
                 if d > 0.0 and m.flame_alpha > 0.0:
                     # the flow along the spread (positive: away from the anchor): the sub-grid flame's own
-                    # buoyant flow, and the resolved flow's part toward the anchor (opposed)
-                    along = (m.flame_buoyant * wp.dot(gas_up[i, j, k], r)
-                             + wp.min(wp.dot(gas_velocity[i, j, k], r), 0.0)) / d
+                    # buoyant flow, and the resolved flow's part toward the anchor (opposed), each along the
+                    # surface (its part normal to the surface flows onto or off it, not along the spread)
+                    n = surface_normal(phi, i, j, k)
+                    up = gas_up[i, j, k]
+                    v = gas_velocity[i, j, k]
+                    up = up - wp.dot(up, n) * n
+                    v = v - wp.dot(v, n) * n
+                    along = (m.flame_buoyant * wp.dot(up, r) + wp.min(wp.dot(v, r), 0.0)) / d
                     if along < 0.0:
                         reach = reach / (1.0 - along * reach / m.flame_alpha)
                     else:
@@ -144,8 +170,8 @@ def jump_steps(reach: float, dx: float) -> list[int]:
     return steps + [1]
 
 
-def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials, origin,
-                dx: float, reach: float, seed_a, seed_b, out, device, attachment_only: bool = False) -> None:
+def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, area, phi, material_id, materials,
+                origin, dx: float, reach: float, seed_a, seed_b, out, device, attachment_only: bool = False) -> None:
     """The sub-grid flame's cover [0..1] of every surface cell into ``out`` (see the module
     docstring); ``reach`` [m] is the largest attachment length of the body's materials, ``seed_a`` and
     ``seed_b`` vec3 scratch of the grid's shape. With ``attachment_only``, the attachment alone,
@@ -160,5 +186,5 @@ def flame_cover(temperature, rate, gas_flame, gas_velocity, gas_up, surface_up, 
         for st in steps:
             wp.launch(jump, temperature.shape, [src, dst, origin, dx, int(st), nx, ny, nz], device=device)
             src, dst = dst, src
-    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, gas_up, surface_up, area, material_id, materials,
+    wp.launch(cover, temperature.shape, [src, gas_flame, gas_velocity, gas_up, surface_up, area, phi, material_id, materials,
                                          origin, dx, int(bool(steps)), int(bool(attachment_only)), out], device=device)

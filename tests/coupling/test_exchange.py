@@ -185,6 +185,34 @@ def test_fuel_enters_the_gas_cell_of_its_release_point(device):
     assert fuel.sum() * dx ** 3 == pytest.approx(float(released.astype(np.float64).sum()), rel=1e-4)
 
 
+def test_fuel_on_a_fluid_cell_face_is_split_so_a_mirror_symmetric_match_feeds_symmetric_cells(device):
+    """match_bend's grids are mirror-symmetric about z = 0, and two of the match's solid cell centres
+    per row (x = 9 and 39 mm) fall on fluid cell faces: the release points there are split evenly
+    between the cells on either side, so the fuel the match releases fills a mirror-symmetric field.
+    Catches: floor() alone, which puts such a point on one side by round-off and, at the head,
+    feeds 3 % more fuel into one side's cell than into its mirror, a seed the flame then grows
+    into a sideways bend."""
+    from sim import load_scene
+
+    scene = load_scene("scenes/match_bend.toml", ["domain.resolution=40"])
+    sim = Simulation(scene, device=device)
+    c = sim.coupler
+    cs = c.solids["match"]
+    body = cs.body
+    c.pre_fluid(0.001, 0.0)
+    phi = body.phi.numpy()
+    assert np.abs(phi - phi[:, :, ::-1]).max() < 1e-8  # the solid grid is symmetric too
+    released = np.where(phi < 0.5 * body.dx, 1e-12, 0.0).astype(np.float32)
+    body.fuel_released.assign(released)
+    sim.fluid.fuel.zero_()
+    c._inject_and_deform(cs, 0.001)
+    fuel = sim.fluid.fuel.numpy()
+    assert fuel.max() > 0.0
+    np.testing.assert_allclose(fuel, fuel[:, :, ::-1], rtol=0.0, atol=1e-5 * fuel.max())
+    dx = sim.grid.dx
+    assert fuel.sum() * dx ** 3 == pytest.approx(float(released.astype(np.float64).sum()), rel=1e-4)
+
+
 @pytest.mark.parametrize("gravity,bend", [((0.0, -9.81, 0.0), False), ((0.0, 0.0, -9.81), False),
                                           ((0.0, -9.81, 0.0), True)])
 def test_surface_up_is_the_world_normals_cosine_with_up(device, gravity, bend):

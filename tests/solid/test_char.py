@@ -153,7 +153,8 @@ def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach,
     buoyant flow ``flame_buoyant_speed`` along up (``gas_up``, told here as the coupling would: up
     toward -x, the spread's way, is a stick whose head points down) lengthens it where the spread
     climbs to min(L (1 + u L / alpha), flame_concurrent_reach), u = ub (up . s) + min(wind . s, 0)
-    for the spread direction s = (x - q) / d. A resolved flow along the spread (wind < 0) leaves L.
+    for the spread direction s = (x - q) / d, up and wind taken along the surface (their parts
+    along the cell's outward normal removed). A resolved flow along the spread (wind < 0) leaves L.
 
     Catches: a cover that ignores the burning cells (jump flooding broken, or not flooded as far as
     the concurrent reach), reaches too far or not far enough, needs no gas flame to stand on, an
@@ -186,7 +187,12 @@ def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach,
     r = pts - seeds[near]
     up = np.array([upx, np.sqrt(1.0 - upx * upx), 0.0])
     s = r / np.where(d > 0, d, 1.0)[:, None]
-    u = np.where(d > 0, ub * (s @ up) + np.minimum(wind * s[:, 0], 0.0), 0.0)
+    # both flows along the surface: their parts along the outward normal (central differences of phi) removed
+    n = _normals(b.phi.numpy())[surf]
+    up_t = up[None, :] - (n @ up)[:, None] * n
+    v = np.array([wind, 0.0, 0.0])
+    v_t = v[None, :] - (n @ v)[:, None] * n
+    u = np.where(d > 0, ub * np.sum(s * up_t, axis=1) + np.minimum(np.sum(s * v_t, axis=1), 0.0), 0.0)
     L = np.where(u < 0.0, reach / np.maximum(1.0 - u * reach / alpha, 1.0),
                  np.minimum(reach * (1.0 + u * reach / alpha), max(conc, reach)))
     expect = np.maximum(np.clip(1.0 - d / L, 0.0, 1.0), np.where(hot[surf], 0.1, 0.0))
@@ -206,6 +212,61 @@ def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach,
     b2.temperature.assign(np.where(hot, 800.0, 293.15).astype(np.float32))
     b2.step(1.0e-4)
     assert b2.scratch.flame_cover.numpy().max() == 0.0
+
+
+def _normals(phi):
+    """The outward unit normals of ``solid.flame.surface_normal``: central differences of phi,
+    one-sided at the grid's edge."""
+    g = np.zeros(phi.shape + (3,))
+    for a in range(3):
+        hi = np.take(phi, np.minimum(np.arange(phi.shape[a]) + 1, phi.shape[a] - 1), axis=a)
+        lo = np.take(phi, np.maximum(np.arange(phi.shape[a]) - 1, 0), axis=a)
+        g[..., a] = hi - lo
+    n = np.linalg.norm(g, axis=-1, keepdims=True)
+    return np.where(n > 0, g / np.where(n > 0, n, 1.0), 0.0)
+
+
+def test_the_underside_under_a_burning_top_keeps_its_attachment(device):
+    """A horizontal 10 mm bar (1 mm square, up +y) whose upper half burns over its last 2 mm, with the
+    sub-grid flame's buoyant flow (0.4 m/s) and air rising onto it from below (0.2 m/s): the
+    underside's nearest anchors are the burning cells above it, straight up, but neither flow runs
+    along the underside (both rise onto it), so its attachment keeps the still-gas reach L (cover
+    1 - d / L), while on the vertical sides, where the buoyant flow runs up along the surface
+    against a spread that descends from the top, it is shorter.
+
+    Catches: the flows taken in 3-D instead of along the surface, which cut the underside's reach
+    to L / (1 + 0.6 L / alpha) (0.12 of L) and its cover to 0 a millimetre below the top (the shipped
+    match's underside then stopped burning after 9 s); the tangential part dropped on the sides."""
+    reach, alpha = 0.003, 2.0e-4
+    mat = SolidMaterial(flame_heat_transfer_coefficient=40.0, flame_attachment_length=reach,
+                        flame_gas_diffusivity=alpha, flame_buoyant_speed=0.4)
+    b = SolidBody(ShapeSpec(kind="box", size=(0.01, 0.001, 0.001)), mat, DX, device=device)
+    c = b.cell_centers()
+    x, y = c[..., 0], c[..., 1]
+    hot = (x > 0.003) & (y > 0.0)
+    b.temperature.assign(np.where(hot, 800.0, 293.15).astype(np.float32))
+    b.gas_flame.assign(np.where(hot, 0.1, 0.0).astype(np.float32))
+    b.gas_velocity.fill_((0.0, 0.2, 0.0))
+    b.gas_up.fill_((0.0, 1.0, 0.0))
+    b.step(1.0e-4)
+    cover = b.scratch.flame_cover.numpy()
+    surf = b.surface_area.numpy() > 0
+    solid = b.phi.numpy() < 0.0
+    burning = solid & hot & (b.pyrolysis_rate.numpy() > 0.0)
+    n = _normals(b.phi.numpy())
+    seeds = c[burning]
+    under = surf & (n[..., 1] < -0.9) & (x > 0.0045) & (x < 0.0055)  # the bottom face under the burning top
+    side = surf & (np.abs(n[..., 2]) > 0.9) & (y < 0.0) & (x > 0.0045) & (x < 0.0055)  # the lower sides
+    assert under.sum() > 0 and side.sum() > 0
+    for sel in (under, side):
+        d = np.linalg.norm(c[sel][:, None, :] - seeds[None, :, :], axis=2).min(axis=1)
+        still = np.clip(1.0 - d / reach, 0.0, 1.0)
+        if sel is under:
+            assert d.min() > 0.4e-3
+            np.testing.assert_allclose(cover[sel], still, atol=1e-5)
+            assert cover[sel].min() > 0.5
+        else:
+            assert np.all(cover[sel] < still - 0.05)
 
 
 def test_jump_steps_cover_the_reach():

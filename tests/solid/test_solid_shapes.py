@@ -190,3 +190,38 @@ def test_invalid_parameters_are_refused():
         ShapeSpec(kind="match", head_radius=0.002, head_length=0.003)
     with pytest.raises(ValueError, match="cell_size"):
         SolidBody(ShapeSpec(kind="sphere", radius=0.01), SolidMaterial(), 1e-5, max_cells=1000)
+
+
+@pytest.mark.parametrize("nudge", [0.0, 1.0e-7, -1.0e-7])
+def test_a_surface_through_cell_centres_is_inside_whatever_the_round_off(device, nudge):
+    """The shipped match's grid puts the head's bounds on cell faces, so the 2 mm stick's faces pass
+    through cell centres: those cells lie on the surface and are taken just inside (phi = -1e-4 dx
+    exactly, material and surface), whatever the round-off of their centres (here the grid's origin nudged by 1e-7 of itself, about what CUDA's fused
+    multiply-add changes), and the level set, the material ids and the surface area stay
+    mirror-symmetric about the stick's axis. Catches: the sign of the round-off deciding which of
+    two mirror cells is surface (on CUDA 1012 cells took the opposite sign to their mirror, and the
+    stick heated one side more and bent sideways)."""
+    from solid.levelset import surface_geometry
+    from solid.shapes import GridLayout, build_level_set, grid_layout, shape_bounds
+    import warp as wp
+
+    shape = ShapeSpec(kind="match", length=0.045, width=0.002, head_radius=0.0016, head_length=0.005)
+    dx = 0.0004
+    base = grid_layout(*shape_bounds(shape), dx, 3)
+    layout = GridLayout(origin=base.origin * (1.0 + nudge), dx=dx, shape=base.shape)
+    phi = wp.zeros(layout.shape, dtype=float, device=device)
+    mid = wp.zeros(layout.shape, dtype=wp.int32, device=device)
+    build_level_set(shape, layout, phi, mid, device=device)
+    area = wp.zeros(layout.shape, dtype=float, device=device)
+    wp.launch(surface_geometry, layout.shape, [phi, dx, *layout.shape, area], device=device)
+    p, m, a = phi.numpy(), mid.numpy(), area.numpy()
+    # the stick's side faces (z = +-1 mm) through the centres of the cells k = 4 and 9, along the stick
+    on = p[20:100, 5:9, 4]
+    np.testing.assert_allclose(on, -1.0e-4 * dx, rtol=1e-5)
+    assert np.all(p[20:100, 5:9, 9] == on)
+    assert np.all(a[20:100, 5:9, 4] > 0.0)
+    for axis in (1, 2):
+        np.testing.assert_allclose(p, np.flip(p, axis=axis), rtol=0.0, atol=1e-5 * dx)
+        assert np.array_equal(p < 0.0, np.flip(p < 0.0, axis=axis))
+        assert np.array_equal(m, np.flip(m, axis=axis))
+        assert np.array_equal(a > 0.0, np.flip(a > 0.0, axis=axis))
