@@ -123,8 +123,8 @@ def test_shipped_match_bend_burns_along_and_bends():
     """The shipped scene, 20 s at its resolution: the front travels at 1-4 mm/s without stalling
     past half the stick, the deformed part spans at least 40 % of it, the free end has turned at
     least 45 degrees against gravity, and every segment burnt for 2 s has turned. Fails with this
-    release's scenes on the last of these: 1.27 mm/s, 60 %, 97 degrees, but the segment the front
-    passed 2.33 s before the end has not turned yet (the bend lags the front by 2.3-4 s;
+    release's scenes on the last of these: 1.27 mm/s, 60 %, 98 degrees, but the segment the front
+    passed 2.30 s before the end has turned 0.42 degrees only (the bend lags the front by 2.3-2.6 s;
     docs/physics.md, "The bend follows the burn")."""
     r = run_variant(SCENE, [], 20.0)
     assert 1.0e-3 <= r["front_speed"] <= 4.0e-3 and r["min_window_speed"] > 0.5e-3
