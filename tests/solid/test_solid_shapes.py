@@ -195,7 +195,7 @@ def test_invalid_parameters_are_refused():
 @pytest.mark.parametrize("nudge", [0.0, 1.0e-7, -1.0e-7])
 def test_a_surface_through_cell_centres_is_inside_whatever_the_round_off(device, nudge):
     """The shipped match's grid puts the head's bounds on cell faces, so the 2 mm stick's faces pass
-    through cell centres: those cells lie on the surface and are taken just inside (phi = -1e-4 dx
+    through cell centres: those cells lie on the surface and are taken just inside (phi = -1e-6 dx
     exactly, material and surface), whatever the round-off of their centres (here the grid's origin nudged by 1e-7 of itself, about what CUDA's fused
     multiply-add changes), and the level set, the material ids and the surface area stay
     mirror-symmetric about the stick's axis. Catches: the sign of the round-off deciding which of
@@ -217,7 +217,7 @@ def test_a_surface_through_cell_centres_is_inside_whatever_the_round_off(device,
     p, m, a = phi.numpy(), mid.numpy(), area.numpy()
     # the stick's side faces (z = +-1 mm) through the centres of the cells k = 4 and 9, along the stick
     on = p[20:100, 5:9, 4]
-    np.testing.assert_allclose(on, -1.0e-4 * dx, rtol=1e-5)
+    np.testing.assert_allclose(on, -1.0e-6 * dx, rtol=1e-5)
     assert np.all(p[20:100, 5:9, 9] == on)
     assert np.all(a[20:100, 5:9, 4] > 0.0)
     for axis in (1, 2):
