@@ -9,28 +9,14 @@ import warp as wp
 
 from fluid.sampling import cell_stencil, decode, sample_cell_centred, sample_velocity
 
+from solid.levelset import outward_normal as grad_phi  # noqa: F401  (coupling.rigid imports it from here)
+
 from .ffd.kernels_tet import forward_point, inverse_point
 
 wp.set_module_options({"enable_backward": False})
 
 TIE = wp.constant(1.0e-4)
 """A point closer than this to a fluid cell face [cells] is on it (``inject_fuel`` splits it)."""
-
-
-@wp.func
-def grad_phi(phi: wp.array3d(dtype=float), i: int, j: int, k: int, sx: int, sy: int, sz: int):
-    """Unit outward normal from central differences of phi (one-sided at the grid edge)."""
-    ip = wp.min(i + 1, sx - 1)
-    im = wp.max(i - 1, 0)
-    jp = wp.min(j + 1, sy - 1)
-    jm = wp.max(j - 1, 0)
-    kp = wp.min(k + 1, sz - 1)
-    km = wp.max(k - 1, 0)
-    g = wp.vec3(phi[ip, j, k] - phi[im, j, k], phi[i, jp, k] - phi[i, jm, k], phi[i, j, kp] - phi[i, j, km])
-    n = wp.length(g)
-    if n > 0.0:
-        return g / n
-    return wp.vec3(0.0)
 
 
 @wp.func

@@ -17,8 +17,9 @@ outward normal n (from phi) removed, ``up - (up . n) n``. A flow normal to the s
 off it (at the underside of a horizontal stick the buoyant flow and the air drawn in rise onto the
 surface), not along the spread; counted, it cut the attachment of a stick's underside, whose nearest
 anchor is the burning top 2 mm above it (s straight down), to nothing, and the underside of the
-shipped match stopped burning after 9 s (docs/physics.md, "The underside burns too"). Where u < 0 (an opposed flow) it shortens the attachment length L
-to ``L / (1 + |u| L / flame_gas_diffusivity)``: de Ris's heated length of opposed-flow flame spread,
+shipped match stopped burning after 9 s (docs/physics.md, "The underside burns too").
+
+Where u < 0 (an opposed flow) it shortens the attachment length L to ``L / (1 + |u| L / flame_gas_diffusivity)``: de Ris's heated length of opposed-flow flame spread,
 alpha / |u|, joined to L where the flow stops. Where u > 0 (concurrent) it lengthens it to
 ``min(L (1 + u L / alpha), flame_concurrent_reach)``: the flame's leading edge is carried
 downstream over the time L^2 / alpha that heat takes to diffuse across a layer of its thickness,
@@ -45,7 +46,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
-from .levelset import cell_center  # noqa: E402
+from .levelset import cell_center, outward_normal  # noqa: E402
 from .thermal import MaterialParams  # noqa: E402
 
 ANCHOR = 0.005
@@ -96,22 +97,6 @@ def jump(src: wp.array3d[wp.vec3], dst: wp.array3d[wp.vec3], origin: wp.vec3, dx
     dst[i, j, k] = best
 
 
-@wp.func
-def surface_normal(phi: wp.array3d[float], i: int, j: int, k: int):
-    """Unit outward normal from central differences of phi (one-sided at the grid's edge); 0 where
-    phi is flat."""
-    nx = phi.shape[0]
-    ny = phi.shape[1]
-    nz = phi.shape[2]
-    g = wp.vec3(phi[wp.min(i + 1, nx - 1), j, k] - phi[wp.max(i - 1, 0), j, k],
-                phi[i, wp.min(j + 1, ny - 1), k] - phi[i, wp.max(j - 1, 0), k],
-                phi[i, j, wp.min(k + 1, nz - 1)] - phi[i, j, wp.max(k - 1, 0)])
-    n = wp.length(g)
-    if n > 0.0:
-        return g / n
-    return wp.vec3(0.0)
-
-
 @wp.kernel
 def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity: wp.array3d[wp.vec3],
           gas_up: wp.array3d[wp.vec3], surface_up: wp.array3d[float], area: wp.array3d[float], phi: wp.array3d[float],
@@ -141,7 +126,7 @@ def cover(seed: wp.array3d[wp.vec3], gas_flame: wp.array3d[float], gas_velocity:
                     # the flow along the spread (positive: away from the anchor): the sub-grid flame's own
                     # buoyant flow, and the resolved flow's part toward the anchor (opposed), each along the
                     # surface (its part normal to the surface flows onto or off it, not along the spread)
-                    n = surface_normal(phi, i, j, k)
+                    n = outward_normal(phi, i, j, k, phi.shape[0], phi.shape[1], phi.shape[2])
                     up = gas_up[i, j, k]
                     v = gas_velocity[i, j, k]
                     up = up - wp.dot(up, n) * n

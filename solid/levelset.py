@@ -42,6 +42,19 @@ def volume_fraction(phi: float, dx: float):
 
 
 @wp.func
+def outward_normal(phi: wp.array3d[float], i: int, j: int, k: int, nx: int, ny: int, nz: int):
+    """Unit outward normal of the level set at cell (i, j, k) of an (nx, ny, nz) grid: central
+    differences of phi, one-sided at the grid's edge; 0 where phi is flat."""
+    g = wp.vec3(phi[wp.min(i + 1, nx - 1), j, k] - phi[wp.max(i - 1, 0), j, k],
+                phi[i, wp.min(j + 1, ny - 1), k] - phi[i, wp.max(j - 1, 0), k],
+                phi[i, j, wp.min(k + 1, nz - 1)] - phi[i, j, wp.max(k - 1, 0)])
+    n = wp.length(g)
+    if n > 0.0:
+        return g / n
+    return wp.vec3(0.0)
+
+
+@wp.func
 def cell_center(origin: wp.vec3, dx: float, i: int, j: int, k: int):
     return origin + wp.vec3((float(i) + 0.5) * dx, (float(j) + 0.5) * dx, (float(k) + 0.5) * dx)
 

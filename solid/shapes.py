@@ -20,15 +20,23 @@ from .params import ShapeSpec  # noqa: E402
 ON_SURFACE = wp.constant(1.0e-4)
 """A cell centre closer than this to the shape's surface [cells] lies on it, and is taken just inside:
 its signed distance is -JUST_INSIDE dx (the cell holds material and is a surface cell, as a centre
-inside by round-off was; its volume fraction 1/2 + JUST_INSIDE keeps the mass exact to 1e-6). A surface through cell centres (the stick's faces when the grid aligns the
-head's bounds with cell faces) would otherwise get the sign of the centres' round-off, which differs
+inside by round-off was; its volume fraction 1/2 + JUST_INSIDE keeps the mass exact to 1e-6). A
+surface through cell centres (the stick's faces when the grid aligns the head's bounds with cell faces) would otherwise get the sign of the centres' round-off, which differs
 between the CPU and CUDA (CUDA fuses ``origin + (i + 0.5) dx`` into one multiply-add) and between
 mirror-image cells: on CUDA one side's cells counted as surface and their mirrors not, and the stick
 heated one side more and bent sideways. (0 exactly would not do: the surface kernels read phi < 0 as
 inside, so a cell at 0 counts as material but not as inside, and the stick's faces lost their burning
-cells: the shipped match's front ran at 0.4 instead of 1.6 mm/s.)"""
+cells: the shipped match's front ran at 0.4 instead of 1.3 mm/s.)"""
 JUST_INSIDE = wp.constant(1.0e-6)
 """How far inside [cells] a centre on the surface is put (``ON_SURFACE``)."""
+
+
+@wp.func
+def snap_to_surface(d: float, dx: float):
+    """A signed distance [m] within ON_SURFACE dx of 0 (a centre on the surface) put JUST_INSIDE dx inside."""
+    if wp.abs(d) < ON_SURFACE * dx:
+        return -JUST_INSIDE * dx
+    return d
 
 
 class MeshError(ValueError):
@@ -177,13 +185,11 @@ def sdf_primitive(phi: wp.array3d[float], material_id: wp.array3d[wp.int32], ori
     mid = wp.int32(0)
     if head_radius > 0.0:
         dh = sdf_capsule(p, head_a, head_b, head_radius)
-        if wp.abs(dh) < ON_SURFACE * dx:
-            dh = -JUST_INSIDE * dx
+        dh = snap_to_surface(dh, dx)
         if dh <= 0.0:
             mid = wp.int32(1)
         d = wp.min(d, dh)
-    if wp.abs(d) < ON_SURFACE * dx:
-        d = -JUST_INSIDE * dx
+    d = snap_to_surface(d, dx)
     phi[i, j, k] = d
     material_id[i, j, k] = mid
 
@@ -200,8 +206,7 @@ def sdf_mesh(phi: wp.array3d[float], material_id: wp.array3d[wp.int32], mesh: wp
     if q.result:
         cp = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
         d = q.sign * wp.length(p - cp)
-    if wp.abs(d) < ON_SURFACE * dx:
-        d = -JUST_INSIDE * dx
+    d = snap_to_surface(d, dx)
     phi[i, j, k] = d
     material_id[i, j, k] = wp.int32(0)
 

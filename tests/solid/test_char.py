@@ -215,7 +215,7 @@ def test_flame_cover_reaches_attachment_length_from_burning_cells(device, reach,
 
 
 def _normals(phi):
-    """The outward unit normals of ``solid.flame.surface_normal``: central differences of phi,
+    """The outward unit normals of ``solid.levelset.outward_normal``: central differences of phi,
     one-sided at the grid's edge."""
     g = np.zeros(phi.shape + (3,))
     for a in range(3):
