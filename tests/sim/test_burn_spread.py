@@ -4,8 +4,13 @@ stick). The slow tests compare tilts and fluid resolutions and run the shipped s
 (docs/physics.md has the measurements at the shipped resolution)."""
 import numpy as np
 import pytest
+import warp as wp
 
 from sim.bench.spread import run_sheet, run_variant
+
+SLOW_DEVICE = "cuda:0" if wp.is_cuda_available() else "cpu"
+"""The slow tests' whole runs go to the GPU where there is one: the same kernels, minutes instead of
+an hour (the fast tests stay on the CPU)."""
 
 SCENE = "scenes/match_bend.toml"
 FAST = ["domain.resolution=30", "time.max_dt=0.002"]  # make demo's 2.5 mm cells and 2 ms step
@@ -84,7 +89,7 @@ def test_match_curl_curls_over_its_burnt_length_and_keeps_its_anchor():
     has turned and none it has not reached, and the anchored tail stays where it is. (The bend
     lags the front by 2-3 s there: the segment the front passed 2.4 s before the end had not
     turned yet.)"""
-    r = run_variant("scenes/match_curl.toml", ["domain.resolution=30"], 20.0)
+    r = run_variant("scenes/match_curl.toml", ["domain.resolution=30"], 20.0, device=SLOW_DEVICE)
     assert r["free_end_turn"] > 90.0
     assert r["unreached_turned"] == 0
     assert r["anchor_shift"] is not None and r["anchor_shift"] < 1.0e-6, r["anchor_shift"]
@@ -102,7 +107,7 @@ def test_match_curl_curls_over_its_burnt_length_and_keeps_its_anchor():
 def test_tilted_matches_order():
     """Head 30 degrees down spreads faster than level, level faster than 30 degrees up, each by at
     least 20 % (gravity stays the scene's vector; the match is tilted)."""
-    speeds = {tilt: run_variant(SCENE, FAST, 8.0, tilt=tilt)["front_speed"]
+    speeds = {tilt: run_variant(SCENE, FAST, 8.0, tilt=tilt, device=SLOW_DEVICE)["front_speed"]
               for tilt in (-30.0, 0.0, 30.0)}
     assert speeds[-30.0] > 1.2 * speeds[0.0] > 1.2 * 1.2 * speeds[30.0], speeds
 
@@ -113,8 +118,8 @@ def test_front_speed_with_half_the_fluid_cell():
     less than 30 % (not at 3.75 mm cells, coarser than the stick). Measured 2.28 against 2.05 mm/s
     over 10 s (docs/physics.md, "Resolution"); releases up to a5c8c95, which splatted the fuel a
     cell ahead of the front and added the flame's flux to the convection, 2.11 against 1.12."""
-    a = run_variant(SCENE, [], 10.0, resolution=30)["front_speed"]
-    b = run_variant(SCENE, [], 10.0, resolution=60)["front_speed"]
+    a = run_variant(SCENE, [], 10.0, resolution=30, device=SLOW_DEVICE)["front_speed"]
+    b = run_variant(SCENE, [], 10.0, resolution=60, device=SLOW_DEVICE)["front_speed"]
     assert abs(a - b) < 0.3 * b, (a, b)
 
 
@@ -122,11 +127,11 @@ def test_front_speed_with_half_the_fluid_cell():
 def test_shipped_match_bend_burns_along_and_bends():
     """The shipped scene, 20 s at its resolution: the front travels at 1-4 mm/s without stalling
     past half the stick, the deformed part spans at least 40 % of it, the free end has turned at
-    least 45 degrees against gravity, and every segment burnt for 2 s has turned. Fails with this
-    release's scenes on the last of these: 1.27 mm/s, 60 %, 98 degrees, but the segment the front
-    passed 2.30 s before the end has turned 0.42 degrees only (the bend lags the front by 2.3-2.6 s;
-    docs/physics.md, "The bend follows the burn")."""
-    r = run_variant(SCENE, [], 20.0)
+    least 45 degrees against gravity, and every segment burnt for 2 s has turned. Measured with this
+    release's scenes (on an H100): 1.65 mm/s (slowest 2 s: 1.0), 80 %, 111 degrees, the bend 0.5-1.6 s
+    behind the front; with the flame underside share 0.7 of the release before, the segment the front
+    passed 2.5 s before the end had not turned (docs/physics.md, "The upper side burns first")."""
+    r = run_variant(SCENE, [], 20.0, device=SLOW_DEVICE)
     assert 1.0e-3 <= r["front_speed"] <= 4.0e-3 and r["min_window_speed"] > 0.5e-3
     assert max(v or 0.0 for v in r["burn_front"]) > 0.5 * r["length"]
     assert r["deformed_span"] >= 0.4 and r["free_end_turn"] >= 45.0
@@ -137,7 +142,7 @@ def test_shipped_match_bend_burns_along_and_bends():
 def test_paper_front_spreads_from_the_corner():
     """paper_crumple: the charred front spreads from the lit corner at 2-8 mm/s, and the sheet
     leaves its plane."""
-    r = run_sheet("scenes/paper_crumple.toml", [], 6.0)
+    r = run_sheet("scenes/paper_crumple.toml", [], 6.0, device=SLOW_DEVICE)
     assert 2.0e-3 <= r["front_speed"] <= 8.0e-3, r["front_speed"]
     assert r["min_window_speed"] > 1.0e-3
     assert r["out_of_plane"][-1] > 0.005

@@ -119,3 +119,23 @@ def test_full_match_scenes(tmp_path, name):
         assert s["bend_angle"] == pytest.approx(0.0, abs=1e-6)
     else:
         assert s["tip_rise"] > width
+
+
+
+@pytest.mark.parametrize("name", ["match_bend", "match_curl", "match_no_bend"])
+@pytest.mark.parametrize("resolution", [20, 40, 60])
+def test_match_grids_are_mirror_symmetric_about_the_stick(name, resolution):
+    """At the shipped resolution and at the halved and doubled cells the fluid grid has as many cells
+    on either side of the match's axis across it (world z), the axis on a cell face or centre: the
+    grid rounds its cell count, so the width has to be chosen for it. (At resolution 30 the 10.5-cell
+    width rounds to 10 and the axis sits 5.25 cells from one wall; docs/physics.md, "Where the stick
+    sits in the cells", says why the scenes keep it.)"""
+    from sim import load_scene
+
+    d = load_scene(os.path.join(SCENES, name + ".toml"), [f"domain.resolution={resolution}"]).domain
+    dx = d.cell_size()
+    nz = d.grid_shape()[2]
+    axis_z = load_scene(os.path.join(SCENES, name + ".toml")).solids["match"].pose.position[2]
+    below = (axis_z - d.origin[2]) / dx
+    assert below == pytest.approx(nz - below, abs=1e-6), (below, nz)
+    assert below == pytest.approx(round(2 * below) / 2, abs=1e-6)  # on a cell face or centre
