@@ -8,6 +8,8 @@ from typing import Any
 
 import warp as wp
 
+from solid.levelset import EMPTY
+
 wp.set_module_options({"enable_backward": False})
 
 MODE_STICK = 0
@@ -34,7 +36,7 @@ def phi_clamped(phi: wp.array3d(dtype=float), i: int, j: int, k: int):
 
 @wp.func
 def is_outside(phi: wp.array3d(dtype=float), i: int, j: int, k: int, level: float):
-    """True where (i, j, k) lies beyond the grid or holds no material (phi >= level)."""
+    """True where (i, j, k) lies beyond the grid or holds no material (phi >= level, EMPTY dx)."""
     if i < 0 or j < 0 or k < 0:
         return True
     if i >= phi.shape[0] or j >= phi.shape[1] or k >= phi.shape[2]:
@@ -65,12 +67,16 @@ def map_accumulate(phi: wp.array3d(dtype=float), temperature: wp.array3d(dtype=f
                    count: wp.array(dtype=float)):
     """Adds each solid surface cell's temperature [K] and pyrolysis rate [kg/(m^2 s)] to one face.
 
-    A surface cell holds material (phi < dx/2) and has at least one of its 6 neighbours empty
-    (phi >= dx/2) or beyond the grid: solid/'s own surface-cell rule, so every cell with a
-    pyrolysis rate is mapped. count accumulates the (possibly half) weights.
+    A surface cell holds material (phi < EMPTY dx, solid/'s ``is_material``) and has at least one
+    of its 6 neighbours empty (phi >= EMPTY dx) or beyond the grid, so every cell with a pyrolysis
+    rate is mapped. The level is solid/'s on purpose: a face lying on cell faces (a sheet's, in its
+    local grid) leaves phi = dx/2 up to round-off in the empty layer beside it, and a bare dx/2
+    took that layer for material on one backend and not on the other (the empty cells, never
+    heated, then read the face as cold and stopped the fold). count accumulates the (possibly
+    half) weights.
     """
     i, j, k = wp.tid()
-    level = 0.5 * dx
+    level = EMPTY * dx
     if phi[i, j, k] >= level:
         return
     surface = (is_outside(phi, i - 1, j, k, level) or is_outside(phi, i + 1, j, k, level)

@@ -27,6 +27,9 @@ Reported per variant:
   plane of it and gravity (positive: against gravity, its far end lifted; past 90 it curls back),
   unwrapped: summed joint by joint from the other end (``chain_turn``), so a curl past 180 degrees
   reads 200 or 300, not -160 or -60;
+* ``free_end_sideways`` [deg]: how far the free end's segment points out of that plane (the plane of
+  its rest direction and gravity; 0: the bend stays in the plane of gravity, as the paper's does; a
+  grid that is not mirror-symmetric about the stick leans the flame and the curl to one side);
 * ``deformed_span``: the share of the stick's length whose segments have turned by more than
   ``TURNED_DEG`` from their rest direction;
 * ``burnt_unturned``: segments whose centre the front passed at least ``AGE`` s before the end that
@@ -146,6 +149,17 @@ def chain_turn(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> 
     return math.degrees(total)
 
 
+def sideways(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> float:
+    """How far [deg] the free end's segment ``cur[free]`` points out of the plane of its rest direction
+    ``rest[free]`` and ``up`` (a unit vector against gravity): 0 for a bend in the plane of gravity,
+    90 for a segment turned straight across it."""
+    b = np.asarray(rest[free], dtype=float)
+    n = np.cross(b, up)
+    n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
+    c = np.asarray(cur[free], dtype=float)
+    return math.degrees(math.asin(min(1.0, abs(float(c @ n)) / float(np.linalg.norm(c)))))
+
+
 def _angle(u, v) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(u * v, axis=-1), -1.0, 1.0)))
 
@@ -215,6 +229,7 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
     turn = _angle(cur, rest)  # each segment's turn from its rest direction [deg]
     free = 0 if cs.ffd.anchor == "head" else len(cur) - 1
     free_end_turn = chain_turn(cur, rest, free, up)
+    free_end_sideways = sideways(cur, rest, free, up)
     # how far the lattice's anchored end section has moved from where it rests [m] (None unanchored)
     from coupling.coupler import stick_centres
 
@@ -236,6 +251,7 @@ def run_variant(scene_path: str, overrides, seconds: float, resolution=None, til
             "wall_s": wall, "solid": name, "length": length, "time": ts, "burn_front": front,
             "charred_length": charred, "mass": mass, "bend_angle": bend, "tip_rise": rise,
             "front_speed": speed, "min_window_speed": win, "reached_end": t_end, "free_end_turn": free_end_turn,
+            "free_end_sideways": free_end_sideways,
             "anchor_shift": anchor_shift,
             "unreached_turned": int(sum(1 for i, tp in enumerate(passed) if tp is None and turn[i] > TURNED_DEG)),
             "segment_turn": turn.tolist(), "deformed_span": float(np.mean(turn > TURNED_DEG)),
@@ -318,7 +334,8 @@ def main(argv=None) -> int:
                 share = r["max_bend_share"] if r["max_bend_share"] is not None else float("nan")
                 what = (f"tilt {tilt:+5.1f} deg  front speed {mm_s(r['front_speed'])} mm/s (least over "
                         f"{WINDOW:.0f} s: {mm_s(r['min_window_speed'])})  front "
-                        f"{(r['burn_front'][-1] or 0) * 1e3:.1f} mm  free end turned {r['free_end_turn']:.1f} deg  "
+                        f"{(r['burn_front'][-1] or 0) * 1e3:.1f} mm  free end turned {r['free_end_turn']:.1f} deg "
+                        f"({r['free_end_sideways']:.1f} sideways)  "
                         f"deformed {r['deformed_span'] * 100:.0f} %  burnt unturned "
                         f"{r['burnt_unturned']}/{r['burnt_segments']}  max joint share {share:.2f}")
             runs.append(r)

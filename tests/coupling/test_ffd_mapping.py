@@ -62,6 +62,37 @@ def test_sheet_orthogonal_mapping(device):
     assert n.sum() == np.count_nonzero(phi < 0.5 * dx)
 
 
+def test_sheet_faces_on_cell_faces_map_the_material_not_the_empty_layer(device):
+    """A 1 mm sheet whose faces lie on the cell faces of its 0.5 mm grid (as the shapes lay out a
+    sheet): the empty layers beside it hold phi = dx/2 only up to round-off. With the layer above
+    one unit in the last place below dx/2 and the layer below one above it, both faces still read
+    the material's 600 K, not the 293 K of the empty cells that the solid never heats; solid/'s
+    material rule (``phi < EMPTY dx``) is the one the mapping uses.
+
+    Catches: a bare ``phi < dx/2`` in the mapping (the face above then averages 293 K into its
+    cells, and paper eq. 3's threshold on both faces stops the sheet's fold)."""
+    dx = np.float32(0.0005)
+    nz = 6
+    origin = np.array([0.0, 0.0, -3.0 * float(dx)])
+    shape = (16, 16, nz)
+    phi = np.full(shape, 1.5 * dx, dtype=np.float32)
+    phi[:, :, 2:4] = -0.5 * dx  # the two material layers, the mid-plane on a cell face
+    phi[:, :, 4] = np.nextafter(np.float32(0.5 * dx), np.float32(0.0))  # one ulp below dx/2
+    phi[:, :, 1] = np.nextafter(np.float32(0.5 * dx), np.float32(1.0))  # one ulp above
+    temp = np.where(phi < 0.0, 600.0, 293.0)
+    pyro = np.where(phi < 0.0, 0.01, 0.0)
+    lo = np.array([0.0, 0.0, -float(dx)])
+    hi = np.array([16 * float(dx), 16 * float(dx), float(dx)])
+    lat = Lattice(lo, hi, kind="auto", sheet_dims=(4, 4), device=device)
+    assert lat.kind == "sheet" and lat.normal_axis == 2
+    fm = FaceMap(lat)
+    fm.map_solid(_arr(phi, device), _arr(temp, device), _arr(pyro, device), origin, float(dx))
+    t, p, n = fm.faces_numpy()
+    assert np.all(n[:, 4] == 16) and np.all(n[:, 5] == 16), (n[:, 4], n[:, 5])
+    assert np.allclose(t[:, 4], 600.0) and np.allclose(t[:, 5], 600.0), (t[:, 4], t[:, 5])
+    assert np.allclose(p[:, 4], 0.01) and np.allclose(p[:, 5], 0.01)
+
+
 def test_box_mapping_by_normal(device):
     dx = 0.001
     lo, hi = np.array([0.0, 0.0, 0.0]), np.array([0.012, 0.012, 0.012])

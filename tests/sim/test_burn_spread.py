@@ -203,3 +203,26 @@ def test_chain_turn_unwraps_a_curl_past_half_a_turn():
     mirrored = np.stack([np.cos(ang[::-1]), -np.sin(ang[::-1]), np.zeros(20)], axis=1)
     assert chain_turn(mirrored, rest, 0, up) == pytest.approx(300.0, abs=1e-6)
     assert chain_turn(rest, rest, 19, up) == 0.0
+
+
+def test_sideways_reads_how_far_the_free_end_leaves_the_plane_of_gravity():
+    """A stick along +x under gravity along -y: its free end turned 40 degrees up in the x-y plane is
+    0 degrees sideways; turned 30 degrees toward +z (then lifted) it is 30 degrees sideways, toward -z
+    the same; straight across the plane, 90.
+
+    Catches: a sideways measure read in the plane of gravity (a curl that leans out of it would pass
+    the slow curl test), or one that depends on which side it leans to."""
+    from sim.bench.spread import sideways
+
+    up = np.array([0.0, 1.0, 0.0])
+    rest = np.tile([1.0, 0.0, 0.0], (4, 1))
+    a = np.radians(40.0)
+    cur = rest.copy()
+    cur[3] = [np.cos(a), np.sin(a), 0.0]
+    assert sideways(cur, rest, 3, up) == pytest.approx(0.0, abs=1e-9)
+    s = np.radians(30.0)
+    for side in (1.0, -1.0):
+        cur[3] = [np.cos(s) * np.cos(a), np.cos(s) * np.sin(a), side * np.sin(s)]
+        assert sideways(cur, rest, 3, up) == pytest.approx(30.0, abs=1e-6)
+    cur[3] = [0.0, 0.0, 2.0]  # not a unit vector: still 90
+    assert sideways(cur, rest, 3, up) == pytest.approx(90.0, abs=1e-6)
