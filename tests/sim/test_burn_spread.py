@@ -84,12 +84,13 @@ def test_match_no_bend_stays_straight_with_the_same_burn():
 
 @pytest.mark.slow
 def test_match_curl_curls_over_its_burnt_length_and_keeps_its_anchor():
-    """match_curl (lattice anchored at the tail): the burnt part curls (its free end turns past
-    90 degrees; measured 169 over 20 s), every segment the front passed 3 s or more before the end
-    has turned and none it has not reached, and the anchored tail stays where it is. (The bend
-    lags the front by 2-3 s there: the segment the front passed 2.4 s before the end had not
-    turned yet.)"""
-    r = run_variant("scenes/match_curl.toml", ["domain.resolution=30"], 20.0, device=SLOW_DEVICE)
+    """match_curl (lattice anchored at the tail), the shipped scene (resolution 40, whose grid is
+    mirror-symmetric about the stick): the burnt part curls (its free end turns past 90 degrees in
+    the plane of gravity; measured 134 at 19.4 s on the CPU, leaning 29 degrees out of that plane),
+    every segment the front passed 3 s or more before the end has turned and none it has not
+    reached, and the anchored tail stays where it is. At resolution 30 the grid is a quarter cell
+    off the stick and the curl left the plane (36 degrees in it over 20 s on an H200, 94 in 3-D)."""
+    r = run_variant("scenes/match_curl.toml", [], 20.0, device=SLOW_DEVICE)
     assert r["free_end_turn"] > 90.0
     assert r["unreached_turned"] == 0
     assert r["anchor_shift"] is not None and r["anchor_shift"] < 1.0e-6, r["anchor_shift"]
