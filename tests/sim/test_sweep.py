@@ -139,7 +139,9 @@ def test_2x2_wedge_on_a_local_cluster_bends_more_with_larger_alpha(wedge, env):
         assert env["main_modules"] <= set(os.listdir(cache))
     for T in (1000, 1300):
         lo, hi = res[(1e-4, T)]["solids"]["match"], res[(1e-2, T)]["solids"]["match"]
-        assert hi["bend_angle"] > 5 * lo["bend_angle"] > 0  # a larger alpha bends more
+        # a larger alpha bends more (the small alpha's bend, a hundredth of a degree, can read 0: the
+        # angle between two float32 axes that close rounds to 0) ...
+        assert hi["bend_angle"] > 5 * lo["bend_angle"] and hi["bend_angle"] > 0.1
         assert hi["tip_rise"] > 5 * lo["tip_rise"] > 0  # ... and the free end rises against gravity
     for a in (1e-4, 1e-2):
         cool, hot = res[(a, 1000)], res[(a, 1300)]
