@@ -71,9 +71,9 @@ def map_accumulate(phi: wp.array3d(dtype=float), temperature: wp.array3d(dtype=f
     of its 6 neighbours empty (phi >= EMPTY dx) or beyond the grid, so every cell with a pyrolysis
     rate is mapped. The level is solid/'s on purpose: a face lying on cell faces (a sheet's, in its
     local grid) leaves phi = dx/2 up to round-off in the empty layer beside it, and a bare dx/2
-    took that layer for material on one backend and not on the other (the empty cells, never
-    heated, then read the face as cold and stopped the fold). count accumulates the (possibly
-    half) weights.
+    took such a layer for material (the empty cells, never heated, then cooled the face's mean and
+    drove or stopped the fold by the last digit of phi; docs/ffd.md). count accumulates the
+    (possibly half) weights.
     """
     i, j, k = wp.tid()
     level = EMPTY * dx

@@ -126,6 +126,13 @@ def _segments(cs, lattice_world):
     return a / np.linalg.norm(a, axis=1, keepdims=True), b / np.linalg.norm(b, axis=1, keepdims=True)
 
 
+def _bend_axis(b: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The unit normal b x up of the plane of a segment's rest direction ``b`` and ``up`` (the axis a
+    bend against gravity turns about); b x e_x for a segment along up."""
+    n = np.cross(b, up)
+    return n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
+
+
 def chain_turn(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> float:
     """The free end's turn [deg] from its rest direction about b x up (b its rest direction, outward;
     positive: lifted against gravity), unwrapped: the first segment's turn from its rest direction
@@ -137,8 +144,7 @@ def chain_turn(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> 
     sgn = 1.0 if free == n_seg - 1 else -1.0  # the outward direction along the axis
     dirs = [sgn * np.asarray(cur[i], dtype=float) for i in order]
     b = sgn * np.asarray(rest[free], dtype=float)
-    n = np.cross(b, up)
-    n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
+    n = _bend_axis(b, up)
 
     def signed(p, q):  # the signed angle from p to q about n [rad]
         return math.atan2(float(np.cross(p, q) @ n), float(p @ q))
@@ -153,9 +159,7 @@ def sideways(cur: np.ndarray, rest: np.ndarray, free: int, up: np.ndarray) -> fl
     """How far [deg] the free end's segment ``cur[free]`` points out of the plane of its rest direction
     ``rest[free]`` and ``up`` (a unit vector against gravity): 0 for a bend in the plane of gravity,
     90 for a segment turned straight across it."""
-    b = np.asarray(rest[free], dtype=float)
-    n = np.cross(b, up)
-    n = n / np.linalg.norm(n) if np.linalg.norm(n) > 0 else np.cross(b, [1.0, 0.0, 0.0])
+    n = _bend_axis(np.asarray(rest[free], dtype=float), up)
     c = np.asarray(cur[free], dtype=float)
     return math.degrees(math.asin(min(1.0, abs(float(c @ n)) / float(np.linalg.norm(c)))))
 

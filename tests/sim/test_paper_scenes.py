@@ -5,8 +5,8 @@ clear margin, toward its hotter upper side, while it loses mass monotonically wi
 books; paper_no_crumple burns the same way with a flat lattice; the largest lattice edge stretch
 stays within a bound with the spring relaxation, and without it (paper_no_relax) the most
 stretched edge lies on the lattice's border (fig. 9's corners; the full scene stretches it past
-twice the springs' limit). Every run's VDB and meshes open. The full-size scenes are the slow suite (``make
-test-slow``).
+twice the springs' limit). Every run's VDB and meshes open. The full-size scenes are the slow
+suite (``make test-slow``).
 """
 import json
 import os

@@ -121,7 +121,6 @@ def test_full_match_scenes(tmp_path, name):
         assert s["tip_rise"] > width
 
 
-
 @pytest.mark.parametrize("name", ["match_bend", "match_curl", "match_no_bend"])
 @pytest.mark.parametrize("resolution", [20, 40, 60])
 def test_match_grids_are_mirror_symmetric_about_the_stick(name, resolution):
